@@ -1,0 +1,15 @@
+# pfavatar workflow. Targets (relative to results/):
+#   prep/<subject>          preprocessing: masks, pose maps, head crops, captions, contact sheet
+#   data/synth/<name>       (repository data/) a synthetic OOTD album with ground truth
+#   controlbooth/<subject>  the personalized diffusion model (stage 1)
+#   avatar/<subject>        the finished avatar (stage 2 and renders)
+# Run from the repository root: snakemake --cores 2 avatar/demo
+
+configfile: "config/config.yaml"
+
+include: "workflow/common.smk"
+
+workdir: "results"
+
+include: "workflow/rules/preprocess.smk"
+include: "workflow/rules/avatar.smk"

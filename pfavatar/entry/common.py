@@ -1,0 +1,75 @@
+"""Shared plumbing for the thin per-rule entry points.
+
+Every entry point takes `--params <json>` (the resolved stage config that Snakemake also
+tracks as `params`, so editing it reruns the rule), paths, and a `--log`. A PfavatarError is
+printed as one clear line (no traceback) and exits 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import platform
+import sys
+import time
+from importlib import metadata
+from pathlib import Path
+from typing import Any, Callable
+
+from pfavatar.config import config_hash, from_dict, to_dict
+from pfavatar.errors import PfavatarError
+
+log = logging.getLogger("pfavatar")
+
+
+def parser(description: str) -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(description=description)
+    p.add_argument("--params", default="{}", help="resolved stage config as JSON")
+    p.add_argument("--log", default=None, help="log file")
+    return p
+
+
+def setup_logging(path: str | None) -> None:
+    handlers: list[logging.Handler] = [logging.StreamHandler(sys.stderr)]
+    if path:
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+        handlers.append(logging.FileHandler(path, mode="w"))
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s", handlers=handlers, force=True)
+
+
+def parse_params(cls: type, params_json: str, stage: str):
+    return from_dict(cls, json.loads(params_json), prefix=stage)
+
+
+def manifest(stage: str, cfg: Any, seed: int | None, started: float, **extra) -> dict:
+    """What produced an artifact: config hash, package versions, seed, wall time."""
+    versions = {}
+    for pkg in ("torch", "numpy", "opencv-contrib-python-headless", "mediapipe", "diffusers", "anny", "OpenImageIO"):
+        try:
+            versions[pkg] = metadata.version(pkg)
+        except metadata.PackageNotFoundError:
+            pass
+    from pfavatar import __version__
+
+    return {
+        "stage": stage,
+        "pfavatar": __version__,
+        "config_hash": config_hash(cfg),
+        "config": to_dict(cfg),
+        "seed": seed,
+        "wall_time_s": round(time.time() - started, 3),
+        "python": platform.python_version(),
+        "versions": versions,
+        **extra,
+    }
+
+
+def run(main: Callable[[list[str] | None], None], argv: list[str] | None = None) -> None:
+    """Call `main`, turning user errors into one readable line and exit status 2."""
+    try:
+        main(argv)
+    except PfavatarError as exc:
+        log.error("%s", exc)
+        print(f"pfavatar: error: {exc}", file=sys.stderr)
+        sys.exit(2)

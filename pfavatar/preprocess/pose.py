@@ -1,0 +1,123 @@
+"""Pose maps: MediaPipe BlazePose 33 (+ hands) -> OpenPose-18 keypoints -> skeleton image.
+
+BlazePose "left" is the person's left, as in OpenPose. Neck = mid-shoulders. A joint is
+omitted (confidence 0) when its visibility is below the threshold or it lies outside the
+frame: truncation is the norm in OOTD photos, and ControlNet reads a missing joint as
+"not in view". Hands are matched to the body's wrists by distance, not by MediaPipe's
+handedness label (which assumes a mirrored selfie).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pfavatar.pose.openpose import HAND_NUM_KEYPOINTS, NUM_KEYPOINTS, draw_skeleton
+from pfavatar.preprocess import mediapipe_models as mpm
+from pfavatar.preprocess.segment import Rejected
+
+# OpenPose-18 index -> BlazePose-33 index (neck, 1, is the shoulders' midpoint).
+OPENPOSE_FROM_BLAZEPOSE = {
+    0: 0, 2: 12, 3: 14, 4: 16, 5: 11, 6: 13, 7: 15, 8: 24, 9: 26, 10: 28,
+    11: 23, 12: 25, 13: 27, 14: 5, 15: 2, 16: 8, 17: 7,
+}
+BLAZEPOSE_WRIST = {"left": 15, "right": 16}
+
+
+@dataclass(frozen=True)
+class PoseConfig:
+    min_visibility: float = 0.5  # BlazePose visibility below which a joint is omitted
+    min_detection_confidence: float = 0.5  # MediaPipe person detection confidence
+    hands: bool = True  # detect hand landmarks and draw them
+    min_hand_confidence: float = 0.5  # MediaPipe hand detection confidence
+    hand_wrist_max_dist: float = 0.25  # a hand is kept if its wrist is this close to the body wrist (x image diagonal)
+    masked_input: bool = False  # detect on the person-masked photo (helps in heavy clutter)
+    min_keypoints: int = 4  # photos with fewer visible body joints are rejected
+
+    def __post_init__(self):
+        if not 0 <= self.min_visibility <= 1:
+            raise ValueError("min_visibility must be in [0, 1]")
+
+
+def blazepose_to_openpose(landmarks: np.ndarray, width: int, height: int, min_visibility: float) -> np.ndarray:
+    """(33, 4) BlazePose [x_px, y_px, z, visibility] -> (18, 3) OpenPose [x, y, conf]."""
+    kp = np.zeros((NUM_KEYPOINTS, 3), dtype=np.float64)
+    for op, bp in OPENPOSE_FROM_BLAZEPOSE.items():
+        kp[op] = landmarks[bp, 0], landmarks[bp, 1], landmarks[bp, 3]
+    r, l = landmarks[12], landmarks[11]
+    kp[1] = (r[0] + l[0]) / 2, (r[1] + l[1]) / 2, min(r[3], l[3])
+    inside = (kp[:, 0] >= 0) & (kp[:, 0] < width) & (kp[:, 1] >= 0) & (kp[:, 1] < height)
+    keep = inside & (kp[:, 2] >= min_visibility)
+    kp[~keep] = 0.0
+    return kp
+
+
+def detect_body(rgb: np.ndarray, cfg: PoseConfig):
+    """BlazePose landmarks in pixels (33, 4) and world landmarks (33, 4); Rejected if none."""
+    h, w = rgb.shape[:2]
+    res = mpm.pose_model(cfg.min_detection_confidence, False).process(rgb)
+    if res.pose_landmarks is None:
+        raise Rejected("no person found by the pose detector")
+    lms = np.array([[p.x * w, p.y * h, p.z * w, p.visibility] for p in res.pose_landmarks.landmark])
+    world = None
+    if res.pose_world_landmarks is not None:
+        world = np.array([[p.x, p.y, p.z, p.visibility] for p in res.pose_world_landmarks.landmark])
+    return lms, world
+
+
+def detect_hands(rgb: np.ndarray, blazepose: np.ndarray, cfg: PoseConfig) -> dict[str, np.ndarray | None]:
+    """Hands (21, 3) [x, y, conf] assigned to the nearest body wrist, or None."""
+    h, w = rgb.shape[:2]
+    res = mpm.hands_model(cfg.min_hand_confidence).process(rgb)
+    out: dict[str, np.ndarray | None] = {"left": None, "right": None}
+    if not res.multi_hand_landmarks:
+        return out
+    diag = float(np.hypot(w, h))
+    candidates = []
+    for hand_idx, (lms, handed) in enumerate(zip(res.multi_hand_landmarks, res.multi_handedness)):
+        score = handed.classification[0].score
+        pts = np.array([[p.x * w, p.y * h, score] for p in lms.landmark])
+        inside = (pts[:, 0] >= 0) & (pts[:, 0] < w) & (pts[:, 1] >= 0) & (pts[:, 1] < h)
+        pts[~inside] = 0.0
+        for side, idx in BLAZEPOSE_WRIST.items():
+            d = float(np.hypot(*(pts[0, :2] - blazepose[idx, :2]))) / diag
+            candidates.append((d, side, hand_idx, pts))
+    used = set()
+    for d, side, hand_idx, pts in sorted(candidates, key=lambda c: c[0]):
+        if out[side] is None and hand_idx not in used and d <= cfg.hand_wrist_max_dist:
+            out[side] = pts
+            used.add(hand_idx)
+    return out
+
+
+def estimate_pose(rgb: np.ndarray, cfg: PoseConfig) -> dict:
+    """Keypoints record of one photo (the JSON format of the conventions)."""
+    h, w = rgb.shape[:2]
+    blaze, world = detect_body(rgb, cfg)
+    body = blazepose_to_openpose(blaze, w, h, cfg.min_visibility)
+    if int((body[:, 2] > 0).sum()) < cfg.min_keypoints:
+        raise Rejected(f"fewer than {cfg.min_keypoints} body joints visible")
+    hands = detect_hands(rgb, blaze, cfg) if cfg.hands else {"left": None, "right": None}
+    return {
+        "width": w,
+        "height": h,
+        "body": body.round(3).tolist(),
+        "hands": {k: None if v is None else v.round(3).tolist() for k, v in hands.items()},
+        "blazepose": blaze.round(4).tolist(),
+        "world_landmarks": None if world is None else world.round(5).tolist(),
+    }
+
+
+def record_arrays(record: dict) -> tuple[np.ndarray, tuple[np.ndarray | None, np.ndarray | None]]:
+    body = np.asarray(record["body"], dtype=np.float64).reshape(NUM_KEYPOINTS, 3)
+    hands = tuple(
+        None if record["hands"].get(s) is None else np.asarray(record["hands"][s]).reshape(HAND_NUM_KEYPOINTS, 3)
+        for s in ("left", "right")
+    )
+    return body, hands
+
+
+def pose_map(record: dict) -> np.ndarray:
+    body, hands = record_arrays(record)
+    return draw_skeleton(body, record["height"], record["width"], hands=hands)

@@ -1,0 +1,38 @@
+"""Per-stage lists of rejected album files, merged into the subject's report.
+
+Each stage writes `report.json` = {"stage", "kept": [ids], "rejected": {id: reason}, ...};
+`require_min_images` stops the chain with a clear message when too few photos remain.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from pfavatar.errors import InputError
+from pfavatar.io.atomic import write_json
+
+
+def stage_report(stage: str, kept: list[str], rejected: dict[str, str], **extra) -> dict:
+    return {"stage": stage, "kept": sorted(kept), "rejected": dict(sorted(rejected.items())), **extra}
+
+
+def write_report(folder: Path, report: dict) -> None:
+    write_json(Path(folder) / "report.json", report)
+
+
+def read_report(folder: Path) -> dict:
+    path = Path(folder) / "report.json"
+    try:
+        return json.loads(path.read_text())
+    except FileNotFoundError:
+        raise InputError(f"{path}: missing (run the earlier stage first)") from None
+
+
+def require_min_images(kept: list[str], min_images: int, stage: str, rejected: dict[str, str]) -> None:
+    if len(kept) < min_images:
+        reasons = "; ".join(f"{k}: {v}" for k, v in sorted(rejected.items())) or "none rejected"
+        raise InputError(
+            f"{stage}: only {len(kept)} usable photo(s) remain, at least {min_images} needed "
+            f"(ingest.min_images). Rejected so far: {reasons}"
+        )

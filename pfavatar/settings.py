@@ -1,0 +1,81 @@
+"""Resolve the workflow config for one subject and stage: defaults <- profile <- subject.
+
+`config/config.yaml` holds a top-level section per stage (the defaults), `profiles` (named
+bundles of stage overrides, e.g. the small fast "demo" profile) and `subjects` (album path,
+class word, attributes, profile, per-stage overrides).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from pfavatar.config import check_subject_name, deep_merge, from_dict
+from pfavatar.errors import ConfigError
+from pfavatar.stages import STAGES, stage_class
+
+RESERVED = {"subjects", "profiles", "paths"}
+
+
+@dataclass(frozen=True)
+class SubjectConfig:
+    """Per-subject settings; `album` is relative to the repository root."""
+
+    album: str = ""
+    class_word: str = "person"
+    attributes: tuple[str, ...] = ()
+    profile: str = ""
+    overrides: dict[str, Any] = field(default_factory=dict)
+
+
+def subject_config(config: dict, subject: str) -> SubjectConfig:
+    check_subject_name(subject)
+    subjects = config.get("subjects") or {}
+    raw = subjects.get(subject, {})
+    sub = from_dict(SubjectConfig, raw, prefix=f"subjects.{subject}")
+    if sub.profile and sub.profile not in (config.get("profiles") or {}):
+        raise ConfigError(f"subjects.{subject}.profile: unknown profile {sub.profile!r}")
+    for stage in sub.overrides:
+        if stage not in STAGES:
+            raise ConfigError(f"subjects.{subject}.overrides.{stage}: unknown stage")
+    return sub
+
+
+def album_path(config: dict, subject: str, root: Path) -> Path:
+    sub = subject_config(config, subject)
+    return (root / (sub.album or f"data/{subject}/images")).resolve()
+
+
+def stage_dict(config: dict, stage: str, subject: str | None = None) -> dict:
+    """The merged raw dict for a stage (defaults <- profile <- subject overrides)."""
+    if stage not in STAGES:
+        raise ConfigError(f"unknown stage {stage!r}")
+    merged = dict(config.get(stage) or {})
+    if subject is not None:
+        sub = subject_config(config, subject)
+        if sub.profile:
+            profile = config["profiles"][sub.profile] or {}
+            for key in profile:
+                if key not in STAGES:
+                    raise ConfigError(f"profiles.{sub.profile}.{key}: unknown stage")
+            merged = deep_merge(merged, profile.get(stage))
+        merged = deep_merge(merged, sub.overrides.get(stage))
+    return merged
+
+
+def stage_config(config: dict, stage: str, subject: str | None = None):
+    """The typed, validated config of `stage` for `subject`."""
+    return from_dict(stage_class(stage), stage_dict(config, stage, subject), prefix=stage)
+
+
+def validate(config: dict) -> None:
+    """Check the whole config: unknown top-level sections, every stage for every subject."""
+    for key in config:
+        if key not in STAGES and key not in RESERVED:
+            raise ConfigError(f"unknown top-level config section {key!r}")
+    for stage in STAGES:
+        stage_config(config, stage)
+    for subject in config.get("subjects") or {}:
+        for stage in STAGES:
+            stage_config(config, stage, subject)

@@ -1,0 +1,23 @@
+"""Registry: workflow stage name -> its typed config dataclass ("module:Class").
+
+The whole config is validated at workflow load by building every stage's dataclass for
+every subject (defaults <- profile <- subject overrides), so a bad key or value fails
+before any rule runs, with a message naming it.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+STAGES: dict[str, str] = {
+    "ingest": "pfavatar.preprocess.ingest:IngestConfig",
+    "segment": "pfavatar.preprocess.segment:SegmentConfig",
+    "pose": "pfavatar.preprocess.pose:PoseConfig",
+    "crops": "pfavatar.preprocess.crops:CropsConfig",
+    "captions": "pfavatar.preprocess.captions:CaptionsConfig",
+}
+
+
+def stage_class(stage: str) -> type:
+    module, _, name = STAGES[stage].partition(":")
+    return getattr(importlib.import_module(module), name)

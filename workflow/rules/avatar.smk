@@ -1,0 +1,1 @@
+# Stage 2 (BoothAvatar), rendering and the final avatar/<subject> target: filled by the BoothAvatar issue.

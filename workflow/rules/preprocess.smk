@@ -1,0 +1,143 @@
+# Stage-1 preprocessing: ingest -> segment -> pose -> crops -> captions -> prep/<subject>.
+
+
+def album_files(wildcards):
+    """Every album file (hidden ones skipped), so an added or edited photo reruns ingest."""
+    from pfavatar.io.album import list_album
+
+    folder = Path(album(wildcards))
+    return [str(p) for p in list_album(folder)] if folder.is_dir() else []
+
+
+def captions_file(wildcards):
+    """The optional per-image captions file next to the album folder."""
+    path = Path(album(wildcards)).parent / settings.stage_config(config, "captions", wildcards.subject).file
+    return [str(path)] if path.is_file() else []
+
+
+rule ingest:
+    input:
+        album_files,
+    output:
+        directory("ingest/{subject}"),
+    params:
+        cfg=stage_params("ingest"),
+        album=album,
+    log:
+        "logs/ingest/{subject}.log",
+    benchmark:
+        "benchmarks/ingest/{subject}.tsv"
+    threads: 1
+    resources:
+        mem_mb=2000,
+    shell:
+        "{PY} pfavatar.entry.ingest --params '{params.cfg}' --album {params.album:q} --out {output} --log {log}"
+
+
+rule segment:
+    input:
+        "ingest/{subject}",
+    output:
+        directory("segment/{subject}"),
+    params:
+        cfg=stage_params("segment"),
+    log:
+        "logs/segment/{subject}.log",
+    benchmark:
+        "benchmarks/segment/{subject}.tsv"
+    threads: 1
+    resources:
+        mem_mb=3000,
+    shell:
+        "{PY} pfavatar.entry.segment --params '{params.cfg}' --ingest {input} --out {output} --log {log}"
+
+
+rule pose:
+    input:
+        ingest="ingest/{subject}",
+        segment="segment/{subject}",
+    output:
+        directory("pose/{subject}"),
+    params:
+        cfg=stage_params("pose"),
+    log:
+        "logs/pose/{subject}.log",
+    benchmark:
+        "benchmarks/pose/{subject}.tsv"
+    threads: 1
+    resources:
+        mem_mb=3000,
+    shell:
+        "{PY} pfavatar.entry.pose --params '{params.cfg}' --ingest {input.ingest} --segment {input.segment}"
+        " --out {output} --log {log}"
+
+
+rule crops:
+    input:
+        ingest="ingest/{subject}",
+        segment="segment/{subject}",
+        pose="pose/{subject}",
+    output:
+        directory("crops/{subject}"),
+    params:
+        cfg=stage_params("crops"),
+    log:
+        "logs/crops/{subject}.log",
+    benchmark:
+        "benchmarks/crops/{subject}.tsv"
+    threads: 1
+    resources:
+        mem_mb=2000,
+    shell:
+        "{PY} pfavatar.entry.crops --params '{params.cfg}' --ingest {input.ingest} --segment {input.segment}"
+        " --pose {input.pose} --out {output} --log {log}"
+
+
+rule captions:
+    input:
+        ingest="ingest/{subject}",
+        pose="pose/{subject}",
+        crops="crops/{subject}",
+        overrides=captions_file,
+    output:
+        "captions/{subject}/captions.json",
+    params:
+        cfg=stage_params("captions"),
+        subject=lambda wc: json.dumps(to_dict(settings.subject_config(config, wc.subject)), sort_keys=True),
+        overrides=lambda wc, input: input.overrides[0] if input.overrides else "",
+    log:
+        "logs/captions/{subject}.log",
+    benchmark:
+        "benchmarks/captions/{subject}.tsv"
+    threads: 1
+    resources:
+        mem_mb=2000,
+    shell:
+        "{PY} pfavatar.entry.captions --params '{params.cfg}' --subject-params '{params.subject}'"
+        " --ingest {input.ingest} --pose {input.pose} --crops {input.crops} --overrides '{params.overrides}'"
+        " --out {output} --log {log}"
+
+
+rule prep:
+    input:
+        ingest="ingest/{subject}",
+        segment="segment/{subject}",
+        pose="pose/{subject}",
+        crops="crops/{subject}",
+        captions="captions/{subject}/captions.json",
+    output:
+        directory("prep/{subject}"),
+    params:
+        token=lambda wc: settings.stage_config(config, "captions", wc.subject).token,
+        class_word=lambda wc: settings.subject_config(config, wc.subject).class_word,
+    log:
+        "logs/prep/{subject}.log",
+    benchmark:
+        "benchmarks/prep/{subject}.tsv"
+    threads: 1
+    resources:
+        mem_mb=2000,
+    shell:
+        "{PY} pfavatar.entry.prep --subject {wildcards.subject} --token {params.token} --class-word {params.class_word:q}"
+        " --ingest {input.ingest} --segment {input.segment} --pose {input.pose} --crops {input.crops}"
+        " --captions {input.captions} --out {output} --log {log}"
