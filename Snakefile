@@ -9,7 +9,7 @@ configfile: "config/config.yaml"
 
 include: "workflow/common.smk"
 
-workdir: "results"
+workdir: str(ROOT / (config.get("paths") or {}).get("results", "results"))
 
 include: "workflow/rules/preprocess.smk"
 include: "workflow/rules/avatar.smk"

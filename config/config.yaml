@@ -10,15 +10,55 @@ subjects:
     profile: demo                   # a profile below: small, fast settings
     overrides: {}                   # per-stage overrides for this subject, e.g. {pose: {min_visibility: 0.6}}
 
+paths:
+  results: results                # where every output goes (relative to the repository root, or absolute)
+
 profiles:
   demo: {}
 
 # ---- stage 1 preprocessing (issue 2) ----
-ingest: {}
-segment: {}
-pose: {}
-crops: {}
-captions: {}
+ingest:
+  max_side: 1024            # longer side of working copies; larger photos are downscaled
+  min_side: 128             # photos whose shorter side is below this are rejected as too small
+  min_images: 3             # the chain stops with a clear message below this many usable photos
+
+segment:
+  backend: mediapipe_pose   # mediapipe_pose | mediapipe_selfie | sam (transformers SAM from sam_path)
+  sam_path: ""              # local transformers SAM folder (backend: sam)
+  threshold: 0.5            # mask probability above which a pixel is the person
+  min_person_fraction: 0.02 # a mask smaller than this share of the image = no person
+  dominance_ratio: 0.6      # second person / largest person area above this = no dominant one (rejected)
+  min_detection_confidence: 0.5  # MediaPipe person/face detection confidence
+  feather_px: 0             # blur radius of the mask edge in the masked RGBA image
+
+pose:
+  min_visibility: 0.5       # BlazePose visibility below which a joint is omitted from the pose map
+  min_detection_confidence: 0.5  # MediaPipe person detection confidence
+  hands: true               # detect hand landmarks and draw them (OpenPose hand layout)
+  min_hand_confidence: 0.5  # MediaPipe hand detection confidence
+  hand_wrist_max_dist: 0.25 # a hand is kept if its wrist is this close to the body wrist (x image diagonal)
+  masked_input: false       # detect on the person-masked photo (helps in heavy clutter)
+  min_keypoints: 4          # photos with fewer visible body joints are rejected
+
+crops:
+  enabled: true             # head crops as extra samples (false = the paper's "without head data" ablation)
+  size: 512                 # output side in pixels (the training resolution)
+  scale: 3.2                # crop side / face extent (ear-to-ear or eye span)
+  min_face_px: 24           # faces smaller than this in the photo give no crop
+  min_face_keypoints: 3     # a visible face needs the nose and at least this many face points
+
+captions:
+  token: sks                # rare identifier token bound to the subject
+  prefix: a photo of        # caption start
+  view_phrases: true        # add view (front/back/side) and framing (full body/...) phrases from keypoints
+  side_ratio: 0.45          # shoulder width / torso length below which a view is "side"
+  file: captions.yaml       # per-image overrides {image file stem: caption}, next to the album folder
+  captioner: none           # none | openai (OpenAI-compatible endpoint) | local_vlm (local transformers folder)
+  endpoint: ""              # OpenAI-compatible base URL, e.g. http://localhost:8000/v1 (captioner: openai)
+  model: ""                 # model name (openai) or local model folder (local_vlm)
+  api_key_env: OPENAI_API_KEY  # environment variable holding the API key (openai)
+  query: "Describe this person's outfit, hairstyle and visible accessories in at most 15 words, as a comma-separated list of attributes. No sentence, no pose, no background."  # question asked to the captioner
+  timeout_s: 60.0           # captioner request timeout in seconds
 
 # ---- body model, cameras, synthetic albums (issue 3) ----
 # SECTION body

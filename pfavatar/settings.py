@@ -29,6 +29,11 @@ class SubjectConfig:
     overrides: dict[str, Any] = field(default_factory=dict)
 
 
+@dataclass(frozen=True)
+class PathsConfig:
+    results: str = "results"  # where every output goes (relative to the repository root, or absolute)
+
+
 def subject_config(config: dict, subject: str) -> SubjectConfig:
     check_subject_name(subject)
     subjects = config.get("subjects") or {}
@@ -74,6 +79,7 @@ def validate(config: dict) -> None:
     for key in config:
         if key not in STAGES and key not in RESERVED:
             raise ConfigError(f"unknown top-level config section {key!r}")
+    from_dict(PathsConfig, config.get("paths"), prefix="paths")
     for stage in STAGES:
         stage_config(config, stage)
     for subject in config.get("subjects") or {}:

@@ -31,7 +31,7 @@ rule ingest:
     resources:
         mem_mb=2000,
     shell:
-        "{PY} pfavatar.entry.ingest --params '{params.cfg}' --album {params.album:q} --out {output} --log {log}"
+        "{PY} pfavatar.entry.ingest --params {params.cfg:q} --album {params.album:q} --out {output} --log {log}"
 
 
 rule segment:
@@ -49,7 +49,7 @@ rule segment:
     resources:
         mem_mb=3000,
     shell:
-        "{PY} pfavatar.entry.segment --params '{params.cfg}' --ingest {input} --out {output} --log {log}"
+        "{PY} pfavatar.entry.segment --params {params.cfg:q} --ingest {input} --out {output} --log {log}"
 
 
 rule pose:
@@ -68,7 +68,7 @@ rule pose:
     resources:
         mem_mb=3000,
     shell:
-        "{PY} pfavatar.entry.pose --params '{params.cfg}' --ingest {input.ingest} --segment {input.segment}"
+        "{PY} pfavatar.entry.pose --params {params.cfg:q} --ingest {input.ingest} --segment {input.segment}"
         " --out {output} --log {log}"
 
 
@@ -89,7 +89,7 @@ rule crops:
     resources:
         mem_mb=2000,
     shell:
-        "{PY} pfavatar.entry.crops --params '{params.cfg}' --ingest {input.ingest} --segment {input.segment}"
+        "{PY} pfavatar.entry.crops --params {params.cfg:q} --ingest {input.ingest} --segment {input.segment}"
         " --pose {input.pose} --out {output} --log {log}"
 
 
@@ -113,8 +113,8 @@ rule captions:
     resources:
         mem_mb=2000,
     shell:
-        "{PY} pfavatar.entry.captions --params '{params.cfg}' --subject-params '{params.subject}'"
-        " --ingest {input.ingest} --pose {input.pose} --crops {input.crops} --overrides '{params.overrides}'"
+        "{PY} pfavatar.entry.captions --params {params.cfg:q} --subject-params {params.subject:q}"
+        " --ingest {input.ingest} --pose {input.pose} --crops {input.crops} --overrides {params.overrides:q}"
         " --out {output} --log {log}"
 
 

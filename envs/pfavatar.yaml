@@ -1,0 +1,11 @@
+# Conda environment for running the workflow with `snakemake --use-conda` or by hand.
+# The pip section installs the same pinned versions as `make setup`.
+name: pfavatar
+channels:
+  - conda-forge
+dependencies:
+  - python=3.11
+  - pip
+  - pip:
+      - torch==2.13.0
+      - -r requirements.txt

@@ -1,0 +1,83 @@
+import dataclasses
+from dataclasses import dataclass
+from typing import Literal
+
+import pytest
+
+from pfavatar import settings
+from pfavatar.config import check_subject_name, from_dict, load_yaml, to_dict
+from pfavatar.errors import ConfigError
+from pfavatar.stages import STAGES, stage_class
+from conftest import ROOT
+
+
+@dataclass(frozen=True)
+class Inner:
+    n: int = 1
+
+
+@dataclass(frozen=True)
+class Outer:
+    x: float = 0.5
+    mode: Literal["a", "b"] = "a"
+    sizes: tuple[int, ...] = (64, 128)
+    inner: Inner = Inner()
+
+
+def test_strict_loading_names_key_and_value():
+    assert from_dict(Outer, {"x": 1, "sizes": [1, 2], "inner": {"n": 3}}) == Outer(1.0, "a", (1, 2), Inner(3))
+    with pytest.raises(ConfigError, match=r"unknown config key s\.y \(value 2\)"):
+        from_dict(Outer, {"y": 2}, prefix="s")
+    with pytest.raises(ConfigError, match=r"s\.mode: 'c' is not one of"):
+        from_dict(Outer, {"mode": "c"}, prefix="s")
+    with pytest.raises(ConfigError, match=r"s\.inner\.n: expected an integer, got 'x'"):
+        from_dict(Outer, {"inner": {"n": "x"}}, prefix="s")
+    with pytest.raises(ConfigError, match=r"s\.sizes\[1\]: expected an integer"):
+        from_dict(Outer, {"sizes": [1, 2.5]}, prefix="s")
+
+
+@pytest.mark.parametrize("name", ["demo", "alice_2", "Bob-x"])
+def test_safe_subject_names(name):
+    assert check_subject_name(name) == name
+
+
+@pytest.mark.parametrize("name", ["../x", "a b", "", "1abc", "a/b", "x" * 65, "é"])
+def test_unsafe_subject_names(name):
+    with pytest.raises(ConfigError, match="not a safe identifier"):
+        check_subject_name(name)
+
+
+def test_config_yaml_documents_every_option_with_its_default():
+    """Each stage section lists every field of its dataclass, at the dataclass default, with a comment."""
+    config = load_yaml(ROOT / "config" / "config.yaml")
+    settings.validate(config)
+    text = (ROOT / "config" / "config.yaml").read_text()
+    for stage in STAGES:
+        cls = stage_class(stage)
+        section = config.get(stage) or {}
+        fields = {f.name for f in dataclasses.fields(cls)}
+        assert set(section) == fields, f"{stage}: config.yaml lacks {sorted(fields - set(section))}"
+        defaults = to_dict(cls())
+        assert to_dict(from_dict(cls, section)) == defaults, f"{stage}: config.yaml values differ from defaults"
+    section = None
+    for line in text.splitlines():
+        if line and not line[0].isspace() and not line.startswith("#"):
+            section = line.split(":")[0]
+        elif section in STAGES and line.startswith("  ") and not line.startswith("   "):
+            key = line.split("#")[0].strip()
+            if key and not key.endswith(":"):
+                assert "#" in line, f"undocumented option in {section}: {line!r}"
+
+
+def test_profile_and_subject_overrides_merge_in_order():
+    config = {
+        "pose": {"min_visibility": 0.5, "hands": True},
+        "profiles": {"fast": {"pose": {"hands": False, "min_visibility": 0.4}}},
+        "subjects": {"s": {"profile": "fast", "overrides": {"pose": {"min_visibility": 0.7}}}},
+    }
+    cfg = settings.stage_config(config, "pose", "s")
+    assert cfg.hands is False and cfg.min_visibility == 0.7
+    with pytest.raises(ConfigError, match="unknown profile"):
+        settings.subject_config({"subjects": {"s": {"profile": "nope"}}}, "s")
+    with pytest.raises(ConfigError, match="overrides.posee: unknown stage"):
+        settings.subject_config({"subjects": {"s": {"overrides": {"posee": {}}}}}, "s")
