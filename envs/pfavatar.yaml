@@ -9,3 +9,4 @@ dependencies:
   - pip:
       - torch==2.13.0
       - -r requirements.txt
+# then, for MediaPipe without its clashing pins:  pip install --no-deps -r envs/requirements-nodeps.txt

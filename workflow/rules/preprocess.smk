@@ -114,7 +114,7 @@ rule captions:
         mem_mb=2000,
     shell:
         "{PY} pfavatar.entry.captions --params {params.cfg:q} --subject-params {params.subject:q}"
-        " --ingest {input.ingest} --pose {input.pose} --crops {input.crops} --overrides {params.overrides:q}"
+        " --ingest {input.ingest} --pose {input.pose} --crops {input.crops} --overrides={params.overrides:q}"
         " --out {output} --log {log}"
 
 
