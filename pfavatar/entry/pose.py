@@ -1,20 +1,16 @@
 """Rule `pose`: ingest + segment -> pose/<subject>/ (OpenPose-18 keypoints JSON, skeleton maps)."""
 
-import logging
 import time
 from pathlib import Path
 
 import numpy as np
-from tqdm import tqdm
 
 from pfavatar.entry import common
 from pfavatar.io.atomic import atomic_dir, write_json
 from pfavatar.io.images import read_png, write_png
 from pfavatar.preprocess.pose import PoseConfig, estimate_pose, pose_map
-from pfavatar.preprocess.report import read_report, require_min_images, stage_report, write_report
+from pfavatar.preprocess.report import process_each, read_report, require_min_images, stage_report, write_report
 from pfavatar.preprocess.segment import Rejected
-
-log = logging.getLogger(__name__)
 
 
 def main(argv=None):
@@ -28,22 +24,18 @@ def main(argv=None):
     started = time.time()
     ingest, seg = Path(args.ingest), Path(args.segment)
     prev = read_report(seg)
-    kept, rejected = [], {}
     with atomic_dir(args.out) as tmp:
-        for iid in tqdm(prev["kept"], desc="pose", disable=None):
+
+        def process(iid: str) -> None:
             rgb = read_png(ingest / "images" / f"{iid}.png")
             if cfg.masked_input:
                 mask = read_png(seg / "masks" / f"{iid}.png", "gray") > 127
                 rgb = (rgb * mask[..., None]).astype(np.uint8)
-            try:
-                record = estimate_pose(rgb, cfg)
-            except Rejected as exc:
-                rejected[iid] = str(exc)
-                log.warning("%s: %s", iid, exc)
-                continue
+            record = estimate_pose(rgb, cfg)
             write_json(tmp / "keypoints" / f"{iid}.json", record)
             write_png(tmp / "maps" / f"{iid}.png", pose_map(record))
-            kept.append(iid)
+
+        kept, rejected = process_each(prev["kept"], process, "pose", Rejected)
         require_min_images(kept, prev["min_images"], "pose", rejected)
         write_report(tmp, stage_report("pose", kept, rejected, min_images=prev["min_images"]))
         write_json(tmp / "manifest.json", common.manifest("pose", cfg, None, started))

@@ -7,10 +7,16 @@ Each stage writes `report.json` = {"stage", "kept": [ids], "rejected": {id: reas
 from __future__ import annotations
 
 import json
+import logging
 from pathlib import Path
+from typing import Callable
+
+from tqdm import tqdm
 
 from pfavatar.errors import InputError
 from pfavatar.io.atomic import write_json
+
+log = logging.getLogger(__name__)
 
 
 def stage_report(stage: str, kept: list[str], rejected: dict[str, str], **extra) -> dict:
@@ -36,3 +42,19 @@ def require_min_images(kept: list[str], min_images: int, stage: str, rejected: d
             f"{stage}: only {len(kept)} usable photo(s) remain, at least {min_images} needed "
             f"(ingest.min_images). Rejected so far: {reasons}"
         )
+
+
+def process_each(ids: list[str], process: Callable[[str], None], stage: str,
+                 rejection: type[Exception]) -> tuple[list[str], dict[str, str]]:
+    """Run `process` on every image id; ids whose processing raises `rejection` are
+    listed with its message instead of stopping the stage."""
+    kept, rejected = [], {}
+    for iid in tqdm(ids, desc=stage, disable=None):
+        try:
+            process(iid)
+        except rejection as exc:
+            rejected[iid] = str(exc)
+            log.warning("%s: %s", iid, exc)
+            continue
+        kept.append(iid)
+    return kept, rejected
