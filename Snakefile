@@ -1,6 +1,6 @@
 # pfavatar workflow. Targets (relative to results/):
 #   prep/<subject>          preprocessing: masks, pose maps, head crops, captions, contact sheet
-#   data/synth/<name>       (repository data/) a synthetic OOTD album with ground truth
+#   data/synth/<name>       a synthetic OOTD album with 3D ground truth
 #   controlbooth/<subject>  the personalized diffusion model (stage 1)
 #   avatar/<subject>        the finished avatar (stage 2 and renders)
 # Run from the repository root: snakemake --cores 2 avatar/demo
@@ -9,7 +9,8 @@ configfile: "config/config.yaml"
 
 include: "workflow/common.smk"
 
-workdir: str(ROOT / (config.get("paths") or {}).get("results", "results"))
+workdir: str(RESULTS)
 
+include: "workflow/rules/body.smk"
 include: "workflow/rules/preprocess.smk"
 include: "workflow/rules/avatar.smk"

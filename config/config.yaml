@@ -4,7 +4,7 @@
 
 subjects:
   demo:
-    album: data/synth/demo/images   # album folder, relative to the repository root (default data/<subject>/images)
+    album: "{results}/data/synth/demo/images"  # album folder, relative to the repository root (default data/<subject>/images); {results} = paths.results
     class_word: woman               # the class noun in captions and prior prompts
     attributes: []                  # extra caption words, e.g. ["red jacket", "long black hair"]
     profile: demo                   # a profile below: small, fast settings
@@ -14,7 +14,8 @@ paths:
   results: results                # where every output goes (relative to the repository root, or absolute)
 
 profiles:
-  demo: {}
+  demo:                             # small, fast settings: the whole demo runs in minutes on a laptop CPU
+    synth: {n_photos: 12, gender: 1.0}
 
 # ---- stage 1 preprocessing (issue 2) ----
 ingest:
@@ -61,7 +62,31 @@ captions:
   timeout_s: 60.0           # captioner request timeout in seconds
 
 # ---- body model, cameras, synthetic albums (issue 3) ----
-# SECTION body
+body:
+  model: anny                  # body model backend: anny (ships with pip; SMPL-X backend not implemented yet)
+  shape: {}                    # shape parameters (Anny phenotypes gender/age/muscle/weight/height/proportions in [0,1]); missing = 0.5
+  arm_angle_deg: 45.0          # canonical A-pose: arms this far below horizontal
+  leg_angle_deg: 5.0           # canonical A-pose: each leg this far from vertical
+  prior_pose_scale: 0.8        # CPPL prior skeletons: fraction of the joint limits random poses use
+  prior_elevation_deg: [-5.0, 30.0]  # CPPL prior skeletons: camera elevation range (degrees)
+  prior_radius: [2.4, 3.2]     # CPPL prior skeletons: camera distance range (m)
+  prior_fov_deg: [35.0, 45.0]  # CPPL prior skeletons: vertical field of view range (degrees)
+
+synth:                         # synthetic OOTD albums -> data/synth/<name>/ (a subject of that name gets its profile/overrides)
+  seed: 0                      # base seed; the album name is hashed into it
+  n_photos: 16                 # album photos
+  width: 384                   # photo width (px)
+  height: 512                  # photo height (px)
+  gt_size: 512                 # ground-truth canonical views at yaw 0/90/180/270 (square px)
+  texture_size: 1024           # baked UV texture size (px)
+  supersample: 2               # antialiasing factor of the renders (1-4)
+  framing: [0.45, 0.2, 0.2, 0.15]  # P(full body, knees up, upper body, face close-up)
+  views: [0.65, 0.25, 0.1]     # P(front-ish, side, back) camera azimuth
+  walk_probability: 0.3        # chance a photo uses the walk cycle instead of a random standing pose
+  occluder_probability: 0.3    # chance of an object in front of the person
+  pose_scale: 0.5              # fraction of the joint limits used by random standing poses
+  gender: -1.0                 # -1 = random; else Anny gender (0 male .. 1 female)
+  class_word: ""               # "" = woman/man from the gender (recorded in gt/subject.json)
 
 # ---- ControlBooth (issue 4) ----
 # SECTION controlbooth

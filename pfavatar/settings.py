@@ -48,8 +48,12 @@ def subject_config(config: dict, subject: str) -> SubjectConfig:
 
 
 def album_path(config: dict, subject: str, root: Path) -> Path:
+    """The subject's album folder; "{results}" in the path stands for paths.results
+    (synthetic albums are generated there)."""
     sub = subject_config(config, subject)
-    return (root / (sub.album or f"data/{subject}/images")).resolve()
+    results = from_dict(PathsConfig, config.get("paths"), prefix="paths").results
+    raw = (sub.album or f"data/{subject}/images").replace("{results}", results)
+    return (root / raw).resolve()
 
 
 def stage_dict(config: dict, stage: str, subject: str | None = None) -> dict:

@@ -15,6 +15,8 @@ STAGES: dict[str, str] = {
     "pose": "pfavatar.preprocess.pose:PoseConfig",
     "crops": "pfavatar.preprocess.crops:CropsConfig",
     "captions": "pfavatar.preprocess.captions:CaptionsConfig",
+    "body": "pfavatar.body.config:BodyConfig",
+    "synth": "pfavatar.synth.config:SynthConfig",
 }
 
 

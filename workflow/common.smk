@@ -18,6 +18,7 @@ except ConfigError as exc:
     raise WorkflowError(f"config/config.yaml: {exc}") from None
 
 PY = f"{sys.executable} -m"
+RESULTS = (ROOT / settings.PathsConfig(**(config.get("paths") or {})).results).resolve()
 SUBJECT = r"[A-Za-z][A-Za-z0-9_-]{0,63}"
 
 wildcard_constraints:

@@ -29,16 +29,17 @@ def main(argv=None):
     sources = read_report(ingest)["sources"]
     overrides = load_overrides(Path(args.overrides)) if args.overrides else {}
     captioner = make_captioner(cfg)
-    items = [(iid, "photo", pose / "keypoints", ingest / "images", iid) for iid in read_report(pose)["kept"]]
-    items += [(c["id"], "head", crops / "keypoints", crops / "images", c["source"]) for c in read_report(crops)["crops"]]
+    # A head crop takes its view phrase from its whole photo (a crop hides the shoulders).
+    items = [(iid, "photo", ingest / "images", iid) for iid in read_report(pose)["kept"]]
+    items += [(c["id"], "head", crops / "images", c["source"]) for c in read_report(crops)["crops"]]
     captions = {}
-    for iid, kind, kp_dir, img_dir, source in items:
+    for iid, kind, img_dir, source in items:
         stem = Path(sources[source]["file"]).stem
         key = stem if kind == "photo" else f"{stem}_head"
         if key in overrides:
             captions[iid] = overrides[key]
             continue
-        body, _ = record_arrays(json.loads((kp_dir / f"{iid}.json").read_text()))
+        body, _ = record_arrays(json.loads((pose / "keypoints" / f"{source}.json").read_text()))
         description = captioner.describe(read_png(img_dir / f"{iid}.png")) if captioner else ""
         captions[iid] = compose(cfg, subject.class_word, list(subject.attributes), body, kind, description)
     out = Path(args.out)

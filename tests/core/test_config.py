@@ -8,7 +8,7 @@ from pfavatar import settings
 from pfavatar.config import check_subject_name, from_dict, load_yaml, to_dict
 from pfavatar.errors import ConfigError
 from pfavatar.stages import STAGES, stage_class
-from conftest import ROOT
+from support import ROOT
 
 
 @dataclass(frozen=True)

@@ -9,7 +9,7 @@ import cv2
 import numpy as np
 import pytest
 
-from conftest import run_snakemake
+from support import run_snakemake
 
 
 def album_digest(folder: Path) -> dict:

@@ -18,6 +18,7 @@ def captions_file(wildcards):
 rule ingest:
     input:
         album_files,
+        synth_album,
     output:
         directory("ingest/{subject}"),
     params:

@@ -1,0 +1,47 @@
+"""Config of the body model (stage `body`) and the factory every stage builds its body with."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+from pfavatar.body.model import Body, BodyModel, CanonicalPose
+
+
+@dataclass(frozen=True)
+class BodyConfig:
+    """Which body model, its shape, the canonical A-pose, and the random prior poses (CPPL)."""
+
+    model: Literal["anny"] = "anny"  # body model backend (SMPL-X: not implemented yet)
+    shape: dict[str, float] = field(default_factory=dict)  # shape parameters (Anny phenotypes, e.g. {gender: 1.0}); missing = 0.5
+    arm_angle_deg: float = 45.0  # canonical A-pose: arms this far below horizontal
+    leg_angle_deg: float = 5.0  # canonical A-pose: each leg this far from vertical
+    prior_pose_scale: float = 0.8  # random prior poses use this fraction of the joint limits
+    prior_elevation_deg: tuple[float, float] = (-5.0, 30.0)  # camera elevation range of prior skeletons
+    prior_radius: tuple[float, float] = (2.4, 3.2)  # camera distance range of prior skeletons (m)
+    prior_fov_deg: tuple[float, float] = (35.0, 45.0)  # vertical field of view range of prior skeletons
+
+    def __post_init__(self):
+        CanonicalPose(self.arm_angle_deg, self.leg_angle_deg)  # range checks
+        if not 0.0 < self.prior_pose_scale <= 1.0:
+            raise ValueError(f"prior_pose_scale must be in (0, 1], got {self.prior_pose_scale}")
+
+    @property
+    def canonical(self) -> CanonicalPose:
+        return CanonicalPose(self.arm_angle_deg, self.leg_angle_deg)
+
+
+def body_model(cfg: BodyConfig) -> BodyModel:
+    from pfavatar.body.anny_model import AnnyModel
+
+    return AnnyModel()
+
+
+def build_body(cfg: BodyConfig = BodyConfig()) -> Body:
+    """The canonical body a stage works in (shape and A-pose from the config)."""
+    try:
+        return body_model(cfg).build(dict(cfg.shape), cfg.canonical)
+    except ValueError as exc:
+        from pfavatar.errors import ConfigError
+
+        raise ConfigError(f"body: {exc}") from None
