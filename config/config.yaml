@@ -16,6 +16,9 @@ paths:
 profiles:
   demo:                             # small, fast settings: the whole demo runs in minutes on a laptop CPU
     synth: {n_photos: 12, gender: 1.0}
+    diffusion: {base_model: tiny, controlnet: tiny}
+    priors: {num_images: 16, resolution: 64, steps: 10}
+    controlbooth: {max_steps: 100, resolution: 64, learning_rate: 1.0e-3, text_encoder_lr: 1.0e-3, sample_steps: 10, checkpoint_every: 50}
 
 # ---- stage 1 preprocessing (issue 2) ----
 ingest:
@@ -89,10 +92,62 @@ synth:                         # synthetic OOTD albums -> data/synth/<name>/ (a 
   class_word: ""               # "" = woman/man from the gender (recorded in gt/subject.json)
 
 # ---- ControlBooth (issue 4) ----
-# SECTION controlbooth
+diffusion:                  # the diffusion backend shared by priors, controlbooth and BoothAvatar's SDS
+  base_model: stable-diffusion-v1-5/stable-diffusion-v1-5  # hub id, local diffusers folder (relative to the repo root or absolute), or "tiny" (random test-sized model)
+  controlnet: lllyasviel/control_v11p_sd15_openpose        # OpenPose ControlNet: hub id, local diffusers folder, or "tiny"
+  revision: ""              # hub revision of both models ("" = default branch)
+  variant: ""               # weight file variant, e.g. "fp16" ("" = full-precision files)
+  device: auto              # auto (cuda when available, else cpu) | cpu | cuda | cuda:N
+  mixed_precision: auto     # auto (bf16 on CUDA, fp32 on CPU) | no | bf16 | fp16; trainable weights stay fp32
+  tiny_cache: cache/diffusion  # where the "tiny" backend is built once (relative to results/)
+
+priors:                     # CPPL prior images: frozen base model + ControlNet, shared per class word and setting -> priors/<class>_<hash>/
+  num_images: 200           # prior images per class word and setting
+  resolution: 512           # square image size (use the training resolution)
+  steps: 30                 # sampler steps per image
+  sampler: euler_ancestral  # euler_ancestral | ddpm (ancestral samplers, as in the paper)
+  guidance_scale: 7.5       # classifier-free guidance scale
+  controlnet_scale: 1.0     # ControlNet residual scale
+  prompts:                  # class prompt templates, cycled; {view} becomes "front view" / "side view" / "back view"
+    - "a photo of a {class_word}, {view}, full body"
+    - "a full body photo of a {class_word}, {view}, plain background"
+  negative_prompt: "lowres, blurry, bad anatomy, cropped, extra limbs"  # negative prompt of the guidance
+  poses: builtin            # builtin (random 3D stick-figure poses and views, drawn with draw_skeleton) or a folder of skeleton PNGs (relative to results/; <name>.json sidecars may give {"view": ...})
+  batch_size: 4             # images per sampler call
+  seed: 0                   # seed of poses, noise and sampling
+
+controlbooth:               # stage 1: personalize the pose-aware model on the album -> controlbooth/<subject>/
+  max_steps: 500            # optimizer steps (each: batch_size album + batch_size prior samples)
+  batch_size: 1             # album samples per step; as many prior samples join them in the batch
+  resolution: 512           # square training resolution (crops around the person mask)
+  finetune: lora            # lora (pytorch_lora_weights.safetensors) | full (unet/ + text_encoder/ folders)
+  lora_rank: 16             # LoRA rank of the UNet and text-encoder attention projections
+  lora_alpha: 16.0          # LoRA alpha (scale = alpha / rank)
+  lora_dropout: 0.0         # LoRA dropout
+  learning_rate: 1.0e-4     # UNet learning rate (use about 2e-6 with finetune: full)
+  train_text_encoder: true  # also adapt the text encoder
+  text_encoder_lr: 5.0e-5   # text-encoder learning rate
+  lr_warmup_steps: 0        # linear learning-rate warm-up, then constant
+  weight_decay: 1.0e-2      # AdamW weight decay
+  max_grad_norm: 1.0        # gradient clipping (0 = off)
+  lambda_cppl: 1.0          # weight of the Condition Prior Preservation Loss (0 = L_rec only, no priors)
+  snr_gamma: 0.0            # Min-SNR weighting gamma, on each half's own timesteps (0 = off)
+  masked_loss: false        # restrict L_rec to the person mask
+  background: white         # white (person composited on white, as the paper) | keep (the photo as shot)
+  crop_margin: 0.1          # margin around the person bbox of each square crop, per side
+  use_head_data: true       # head crops as extra instance data (false = the paper's "without head data" ablation)
+  pose_conditioning: true   # false = the paper's vanilla DreamBooth ablation: no ControlNet, class-prompt priors
+  gradient_checkpointing: false  # trade compute for memory
+  checkpoint_every: 100     # resumable checkpoint every N steps, in results/work/controlbooth/<subject>/ (0 = never)
+  checkpoints_keep: 2       # how many checkpoints to keep
+  seed: 0                   # seed of LoRA init, batch draws, noise and timesteps
+  sample_views: [front, side, back, apose]  # novel poses and views of the sample grid
+  sample_prompt: "a photo of {token} {class_word}, {view}, full body"  # sample grid prompt
+  sample_steps: 30          # sampler steps of the sample grid
+  sample_sampler: dpmpp_2m  # euler_ancestral | ddpm | ddim | dpmpp_2m
+  sample_guidance: 7.5      # sample grid guidance scale
+  sample_seed: 1            # sample grid seed (the same for the personalized and the base model)
 
 # ---- NeRF (issue 5) ----
-# SECTION nerf
-
 # ---- BoothAvatar and outputs (issue 6) ----
 # SECTION boothavatar

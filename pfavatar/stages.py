@@ -17,6 +17,9 @@ STAGES: dict[str, str] = {
     "captions": "pfavatar.preprocess.captions:CaptionsConfig",
     "body": "pfavatar.body.config:BodyConfig",
     "synth": "pfavatar.synth.config:SynthConfig",
+    "diffusion": "pfavatar.diffusion.backends:DiffusionConfig",
+    "priors": "pfavatar.diffusion.priors:PriorsConfig",
+    "controlbooth": "pfavatar.diffusion.controlbooth:ControlBoothConfig",
 }
 
 

@@ -1,0 +1,41 @@
+"""Rule `priors`: CPPL prior images from the frozen base model + ControlNet -> priors/<class>_<hash>/."""
+
+import json
+import time
+from pathlib import Path
+
+import torch
+
+from pfavatar.config import from_dict
+from pfavatar.diffusion.backends import DiffusionConfig
+from pfavatar.diffusion.priors import PriorsConfig, generate_priors
+from pfavatar.entry import common
+from pfavatar.io.atomic import atomic_dir, write_json
+
+
+def main(argv=None):
+    p = common.parser(__doc__)
+    p.add_argument("--backend", required=True, help="resolved `diffusion` config as JSON")
+    p.add_argument("--class-word", required=True)
+    p.add_argument("--pose-conditioning", choices=("true", "false"), default="true")
+    p.add_argument("--root", default=None, help="repository root (relative model paths)")
+    p.add_argument("--threads", type=int, default=0, help="torch CPU threads (0 = torch's default)")
+    p.add_argument("--out", required=True)
+    args = p.parse_args(argv)
+    common.setup_logging(args.log)
+    if args.threads > 0:
+        torch.set_num_threads(args.threads)
+    cfg = common.parse_params(PriorsConfig, args.params, "priors")
+    backend = from_dict(DiffusionConfig, json.loads(args.backend), prefix="diffusion")
+    pose = args.pose_conditioning == "true"
+    started = time.time()
+    with atomic_dir(args.out) as tmp:
+        items = generate_priors(cfg, backend, args.class_word, pose, tmp, Path(args.root) if args.root else None)
+        write_json(tmp / "manifest.json", common.manifest(
+            "priors", cfg, cfg.seed, started, backend=json.loads(args.backend), class_word=args.class_word,
+            pose_conditioning=pose, images=len(items),
+        ))
+
+
+if __name__ == "__main__":
+    common.run(main)

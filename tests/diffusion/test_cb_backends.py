@@ -1,0 +1,51 @@
+"""Backends: the tiny model loads through the local-folder path; missing weights name the key."""
+
+import pytest
+import torch
+
+from pfavatar.diffusion.backends import DiffusionConfig, load_components, resolve_source
+from pfavatar.errors import ConfigError, PfavatarError
+
+
+def test_tiny_is_a_local_folder_loaded_like_a_users(backend):
+    src, local = resolve_source("tiny", "diffusion.base_model", backend)
+    assert local
+    via_tiny = load_components(backend)
+    cn_src, _ = resolve_source("tiny", "diffusion.controlnet", backend)
+    via_path = load_components(DiffusionConfig(base_model=src, controlnet=cn_src, device="cpu"))
+    for name in ("unet", "vae", "text_encoder", "controlnet"):
+        a, b = getattr(via_tiny, name).state_dict(), getattr(via_path, name).state_dict()
+        assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a), name
+    assert via_tiny.tokenizer.model_max_length == 77
+    ids = via_tiny.tokenizer(["a photo of sks woman"]).input_ids[0]
+    assert ids[0] == via_tiny.tokenizer.bos_token_id and ids[-1] == via_tiny.tokenizer.eos_token_id
+    assert via_tiny.unet.config.block_out_channels == (32, 64) or list(via_tiny.unet.config.block_out_channels) == [32, 64]
+
+
+def test_missing_model_folder_names_the_key(tmp_path):
+    cfg = DiffusionConfig(base_model=str(tmp_path / "no_such_model"), controlnet="tiny", tiny_cache=str(tmp_path))
+    with pytest.raises(ConfigError, match=r"diffusion\.base_model.*not found"):
+        load_components(cfg)
+
+
+def test_missing_controlnet_folder_names_the_key(backend, tmp_path):
+    cfg = DiffusionConfig(base_model="tiny", controlnet=str(tmp_path / "nope"), tiny_cache=backend.tiny_cache)
+    with pytest.raises(ConfigError, match=r"diffusion\.controlnet"):
+        load_components(cfg)
+
+
+def test_incomplete_folder_gives_clear_error(tmp_path):
+    (tmp_path / "half").mkdir()
+    cfg = DiffusionConfig(base_model=str(tmp_path / "half"), controlnet="tiny", tiny_cache=str(tmp_path))
+    with pytest.raises(PfavatarError, match=r"diffusion\.base_model: cannot load .*not a complete diffusers model"):
+        load_components(cfg, pose_conditioning=False)
+
+
+def test_uncached_hub_id_offline_gives_clear_error(tmp_path, monkeypatch):
+    monkeypatch.setenv("HF_HUB_OFFLINE", "1")
+    monkeypatch.setenv("HF_HOME", str(tmp_path / "hf"))
+    src, local = resolve_source("someone/not-a-cached-model", "diffusion.base_model", DiffusionConfig())
+    assert local  # offline: never touch the network
+    cfg = DiffusionConfig(base_model="someone/not-a-cached-model", tiny_cache=str(tmp_path))
+    with pytest.raises(PfavatarError, match=r"diffusion\.base_model"):
+        load_components(cfg, pose_conditioning=False)
