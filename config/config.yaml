@@ -66,8 +66,11 @@ captions:
 
 # ---- body model, cameras, synthetic albums (issue 3) ----
 body:
-  model: anny                  # body model backend: anny (ships with pip; SMPL-X backend not implemented yet)
-  shape: {}                    # shape parameters (Anny phenotypes gender/age/muscle/weight/height/proportions in [0,1]); missing = 0.5
+  model: anny                  # body model backend: anny (ships with pip) or smplx (needs the user's licensed SMPL-X files)
+  shape: {}                    # shape: Anny phenotypes gender/age/muscle/weight/height/proportions in [0,1] (missing = 0.5), or SMPL-X betas beta0.. (missing = 0)
+  smplx_path: ""               # SMPL-X only: model file or folder (SMPLX_<GENDER>.npz/.pkl, or in smplx/), relative to the repo root or absolute
+  smplx_gender: neutral        # SMPL-X only: neutral, male or female (which file of the folder)
+  smplx_num_betas: 10          # SMPL-X only: shape coefficients (betas) used
   arm_angle_deg: 45.0          # canonical A-pose: arms this far below horizontal
   leg_angle_deg: 5.0           # canonical A-pose: each leg this far from vertical
   prior_pose_scale: 0.8        # CPPL prior skeletons: fraction of the joint limits random poses use

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Literal
 
 from pfavatar.body.model import Body, BodyModel, CanonicalPose
@@ -12,8 +13,11 @@ from pfavatar.body.model import Body, BodyModel, CanonicalPose
 class BodyConfig:
     """Which body model, its shape, the canonical A-pose, and the random prior poses (CPPL)."""
 
-    model: Literal["anny"] = "anny"  # body model backend (SMPL-X: not implemented yet)
-    shape: dict[str, float] = field(default_factory=dict)  # shape parameters (Anny phenotypes, e.g. {gender: 1.0}); missing = 0.5
+    model: Literal["anny", "smplx"] = "anny"  # body model backend: anny (ships with pip) or smplx (the user's licensed files)
+    shape: dict[str, float] = field(default_factory=dict)  # Anny phenotypes in [0, 1] (missing = 0.5) or SMPL-X betas beta0.. (missing = 0)
+    smplx_path: str = ""  # SMPL-X: model file or folder (SMPLX_<GENDER>.npz/.pkl, or in smplx/), relative to the repo root or absolute
+    smplx_gender: Literal["neutral", "male", "female"] = "neutral"  # SMPL-X: which model file of the folder
+    smplx_num_betas: int = 10  # SMPL-X: shape coefficients (betas) used
     arm_angle_deg: float = 45.0  # canonical A-pose: arms this far below horizontal
     leg_angle_deg: float = 5.0  # canonical A-pose: each leg this far from vertical
     prior_pose_scale: float = 0.8  # random prior poses use this fraction of the joint limits
@@ -23,6 +27,8 @@ class BodyConfig:
 
     def __post_init__(self):
         CanonicalPose(self.arm_angle_deg, self.leg_angle_deg)  # range checks
+        if self.smplx_num_betas < 1:
+            raise ValueError(f"smplx_num_betas must be at least 1, got {self.smplx_num_betas}")
         if not 0.0 < self.prior_pose_scale <= 1.0:
             raise ValueError(f"prior_pose_scale must be in (0, 1], got {self.prior_pose_scale}")
 
@@ -32,6 +38,13 @@ class BodyConfig:
 
 
 def body_model(cfg: BodyConfig) -> BodyModel:
+    """The configured backend; a missing or unreadable SMPL-X file is a ConfigError naming body.smplx_path."""
+    if cfg.model == "smplx":
+        from pfavatar.body.cache import REPO_ROOT
+        from pfavatar.body.smplx_model import SMPLXModel
+
+        path = REPO_ROOT / Path(cfg.smplx_path).expanduser() if cfg.smplx_path else ""  # an absolute path stays as is
+        return SMPLXModel(path, cfg.smplx_gender, cfg.smplx_num_betas)
     from pfavatar.body.anny_model import AnnyModel
 
     return AnnyModel()
