@@ -115,7 +115,7 @@ priors:                     # CPPL prior images: frozen base model + ControlNet,
     - "a photo of a {class_word}, {view}, full body"
     - "a full body photo of a {class_word}, {view}, plain background"
   negative_prompt: "lowres, blurry, bad anatomy, cropped, extra limbs"  # negative prompt of the guidance
-  poses: builtin            # builtin (random 3D stick-figure poses and views, drawn with draw_skeleton) or a folder of skeleton PNGs (relative to results/; <name>.json sidecars may give {"view": ...})
+  poses: body               # body (the body model's random-pose skeleton maps from random views: rule prior_poses with the `body` section -> priors_poses/<num_images>_<resolution>_<seed>/) or a folder of skeleton PNGs (relative to results/; <name>.json sidecars may give {"view": ...})
   batch_size: 4             # images per sampler call
   seed: 0                   # seed of poses, noise and sampling
 

@@ -2,9 +2,12 @@
 
 The frozen base model + ControlNet, sampled with an ancestral sampler from random noise, draw a
 generic member of the class ("a photo of a woman, side view, full body") in random body poses
-and viewpoints given as skeleton maps. A prior set depends only on the class word and these
-settings, never on a subject, so it is cached as `priors/<class>_<hash>/` and shared by every
-subject with the same class and settings; retraining a subject never regenerates it.
+and viewpoints given as skeleton maps: by default the body model's (`priors.poses: body`, the
+`prior_poses` rule's `priors_poses/<num_images>_<resolution>_<seed>/`, whose sidecars give the
+view phrase), else a user's folder of skeleton PNGs. A prior set depends only on the class word
+and these settings (and the body settings that shape the skeletons), never on a subject, so it
+is cached as `priors/<class>_<hash>/` and shared by every subject with the same class and
+settings; retraining a subject never regenerates it.
 """
 
 from __future__ import annotations
@@ -20,14 +23,17 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
+from pfavatar.body.config import BodyConfig
 from pfavatar.config import config_hash, to_dict
-from pfavatar.diffusion import skeletons
+from pfavatar.diffusion.skeletons import folder_skeletons
 from pfavatar.diffusion.backends import (
     DiffusionConfig, autocast, autocast_dtype, cast_frozen, device_of, load_components, make_pipeline,
 )
+from pfavatar.errors import InputError
 from pfavatar.io.atomic import write_json
 
 log = logging.getLogger(__name__)
+BODY_POSES = "body"  # priors.poses value: the body model's prior_poses rule output
 
 
 @dataclass(frozen=True)
@@ -45,7 +51,7 @@ class PriorsConfig:
         "a full body photo of a {class_word}, {view}, plain background",
     )  # class prompt templates, cycled; {view} becomes "front view" / "side view" / "back view"
     negative_prompt: str = "lowres, blurry, bad anatomy, cropped, extra limbs"  # for guidance
-    poses: str = "builtin"  # "builtin": random 3D stick-figure poses and views; else a folder of skeleton PNGs (relative to results/)
+    poses: str = "body"  # "body": the body model's random-pose skeleton maps (rule prior_poses, `body` settings); else a folder of skeleton PNGs (relative to results/)
     batch_size: int = 4  # images per sampler call
     seed: int = 0  # seed of poses, noise and sampling
 
@@ -54,14 +60,24 @@ class PriorsConfig:
             raise ValueError("num_images, steps and batch_size must be >= 1")
         if self.resolution < 16:
             raise ValueError(f"resolution: {self.resolution} is too small")
+        if self.poses == BODY_POSES and not 64 <= self.resolution <= 2048:  # what rule prior_poses draws
+            raise ValueError(f"resolution: the body model's skeleton maps need 64..2048 px, got {self.resolution}")
+        if not self.poses:
+            raise ValueError('poses: "body" or a folder of skeleton PNGs')
+        if self.seed < 0:
+            raise ValueError(f"seed must be >= 0, got {self.seed}")
 
 
 def slug(word: str) -> str:
     return re.sub(r"[^a-z0-9]+", "-", word.lower()).strip("-") or "class"
 
 
-def prior_set_name(cfg: PriorsConfig, backend: DiffusionConfig, class_word: str, pose_conditioning: bool) -> str:
-    """`<class>_<hash>`: the hash covers exactly what changes the images."""
+def prior_set_name(
+    cfg: PriorsConfig, backend: DiffusionConfig, class_word: str, pose_conditioning: bool, body: BodyConfig = BodyConfig(),
+) -> str:
+    """`<class>_<hash>`: the hash covers exactly what changes the images. `body` is the body
+    config the `prior_poses` rule draws with (the global `body` section); it counts only when
+    the skeletons are the body model's."""
     key = {
         "priors": to_dict(cfg),
         "base_model": backend.base_model,
@@ -71,7 +87,14 @@ def prior_set_name(cfg: PriorsConfig, backend: DiffusionConfig, class_word: str,
         "class_word": class_word,
         "pose_conditioning": pose_conditioning,
     }
+    if cfg.poses == BODY_POSES:
+        key["body"] = to_dict(body)
     return f"{slug(class_word)}_{config_hash(key)[:10]}"
+
+
+def body_poses_folder(cfg: PriorsConfig) -> str:
+    """The `prior_poses` rule output (relative to results/) that `poses: body` reads."""
+    return f"priors_poses/{cfg.num_images}_{cfg.resolution}_{cfg.seed}"
 
 
 def prompt_for(template: str, class_word: str, view: str) -> str:
@@ -82,14 +105,20 @@ def prompt_for(template: str, class_word: str, view: str) -> str:
 
 def generate_priors(
     cfg: PriorsConfig, backend: DiffusionConfig, class_word: str, pose_conditioning: bool, out: Path,
-    root: Path | None = None,
+    root: Path | None = None, poses_dir: Path | None = None,
 ) -> list[dict]:
-    """Write `out/images/*.png`, `out/poses/*.png`, `out/index.json` and a contact sheet."""
-    if cfg.poses == "builtin":
-        poses = skeletons.random_skeletons(cfg.num_images, cfg.resolution, cfg.seed)
-    else:
-        found = skeletons.folder_skeletons(Path(cfg.poses), cfg.resolution)
-        poses = [found[i % len(found)] for i in range(cfg.num_images)]
+    """Write `out/images/*.png`, `out/poses/*.png`, `out/index.json` and a contact sheet.
+    `poses_dir`: the skeleton-map folder (default `cfg.poses`; `poses: body` needs the body
+    model's `priors_poses/...` folder here, which the workflow's rule prior_poses writes)."""
+    if poses_dir is None:
+        if cfg.poses == BODY_POSES:
+            raise InputError(f"priors.poses = body: give the body model's skeleton-map folder "
+                             f"({body_poses_folder(cfg)}, rule prior_poses)")
+        poses_dir = Path(cfg.poses)
+    found = folder_skeletons(Path(poses_dir), cfg.resolution)
+    if len(found) < cfg.num_images:
+        log.warning("%s: %d skeleton maps for %d prior images: reusing them", poses_dir, len(found), cfg.num_images)
+    poses = [found[i % len(found)] for i in range(cfg.num_images)]
     comps = load_components(backend, pose_conditioning=pose_conditioning, root=root)
     device = device_of(backend)
     dtype = autocast_dtype(backend, device)

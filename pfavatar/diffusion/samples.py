@@ -1,6 +1,8 @@
 """The ControlBooth sample grid: the subject in novel poses and views beside the base model.
 
-Rows: skeleton map, personalized model, base model (same prompt, same seed). The personalized
+Rows: skeleton map, personalized model, base model (same prompt, same seed). The skeleton maps
+are the canonical body model's, in a walk pose and its A-pose (`skeletons.grid_skeletons`), so
+the grid conditions on what the priors and BoothAvatar's SDS condition on. The personalized
 weights are read back from the saved output folder through `apply_personalization`, the path
 every later consumer (SDS, a user's diffusers pipeline) takes.
 """
@@ -14,6 +16,7 @@ import cv2
 import numpy as np
 import torch
 
+from pfavatar.body.config import BodyConfig
 from pfavatar.diffusion import skeletons
 from pfavatar.diffusion.backends import (
     DiffusionConfig, autocast, autocast_dtype, cast_frozen, device_of, load_components, make_pipeline,
@@ -35,10 +38,12 @@ def _generate(pipe, prompts, controls, size, steps, guidance, seed, device, dtyp
 
 def sample_grid(
     backend: DiffusionConfig, folder: Path, cfg, token: str, class_word: str, out_png: Path, root: Path | None = None,
+    body: BodyConfig = BodyConfig(),
 ) -> list[str]:
-    """Write the grid PNG; `cfg` is the ControlBoothConfig. Returns the prompts used."""
+    """Write the grid PNG; `cfg` is the ControlBoothConfig, `body` the body whose skeletons it
+    shows. Returns the prompts used."""
     size = cfg.resolution
-    views = skeletons.grid_skeletons(size, cfg.sample_views)
+    views = skeletons.grid_skeletons(size, cfg.sample_views, body)
     prompts = [cfg.sample_prompt.format(token=token, class_word=class_word, view=VIEW_PHRASES.get(v, v)) for v, _ in views]
     maps = np.stack([m for _, m in views])
     controls = torch.from_numpy(maps).permute(0, 3, 1, 2).float() / 255.0 if cfg.pose_conditioning else None

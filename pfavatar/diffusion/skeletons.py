@@ -1,165 +1,77 @@
-"""Skeleton maps of random and fixed body poses seen from cameras, for CPPL priors and sample grids.
+"""The skeleton maps ControlBooth conditions on, all of them skeletons of the body model.
 
-A minimal 3D OpenPose-18 stick figure in the world convention (metres, +Y up, facing +Z, left
-+X), posed by shoulder/elbow/hip/knee angles, projected with `pfavatar.body.camera.Camera`
-and drawn with THE drawing function `pfavatar.pose.openpose.draw_skeleton`. It stands in for
-(and is replaced by) the body model's skeleton-map rule: `priors.poses` can name that rule's
-folder of skeleton PNGs instead. The nose and eyes seen from behind and the far eye and ear in
-profile are culled, as a detector would miss them.
+- CPPL priors read a folder of skeleton PNGs (`folder_skeletons`): by default the body
+  model's `prior_poses` rule output (random plausible poses from random viewpoints,
+  `pfavatar.body.prior_poses`), or a user's own folder.
+- The sample grid's fixed views (`grid_skeletons`: front, side, back, A-pose) are the
+  canonical body (`pfavatar.body.config.build_body`) in a walk pose or its A-pose, seen by
+  `Camera.orbit` cameras and drawn by `pfavatar.body.skeleton.skeleton_map` (projection,
+  self-occlusion culling and THE drawing function `pfavatar.pose.openpose.draw_skeleton`).
+
+The body is built once per process (Anny: a few seconds from its cache).
 """
 
 from __future__ import annotations
 
 import json
-import math
-from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
 import numpy as np
 
 from pfavatar.body.camera import Camera
+from pfavatar.body.config import BodyConfig, build_body
+from pfavatar.body.model import Body, PosedBody
+from pfavatar.body.poses import walk_pose
+from pfavatar.body.skeleton import skeleton_map
+from pfavatar.config import config_hash, to_dict
 from pfavatar.errors import InputError
-from pfavatar.pose.openpose import draw_skeleton
 
-# Canonical joints that do not depend on the limb angles (x, y, z in metres).
-_HEAD = {
-    0: (0.0, 1.60, 0.10), 1: (0.0, 1.45, 0.0), 14: (-0.035, 1.64, 0.085), 15: (0.035, 1.64, 0.085),
-    16: (-0.075, 1.62, 0.0), 17: (0.075, 1.62, 0.0),
-}
-_SHOULDER_X, _SHOULDER_Y, _HIP_X, _HIP_Y = 0.18, 1.43, 0.10, 0.95
-_UPPER_ARM, _FOREARM, _THIGH, _SHIN = 0.28, 0.25, 0.43, 0.44
-TARGET = (0.0, 0.88, 0.0)
-
-
-@dataclass(frozen=True)
-class BodyPose:
-    """Limb angles in degrees. Abduction: away from the body in the frontal plane; flexion:
-    forward (+Z) swing; elbow/knee: bend (elbow forward, knee backward)."""
-
-    r_arm_abd: float = 10.0
-    l_arm_abd: float = 10.0
-    r_arm_flex: float = 0.0
-    l_arm_flex: float = 0.0
-    r_elbow: float = 5.0
-    l_elbow: float = 5.0
-    r_leg_abd: float = 3.0
-    l_leg_abd: float = 3.0
-    r_leg_flex: float = 0.0
-    l_leg_flex: float = 0.0
-    r_knee: float = 0.0
-    l_knee: float = 0.0
-
-
-A_POSE = BodyPose(r_arm_abd=45.0, l_arm_abd=45.0, r_elbow=0.0, l_elbow=0.0, r_leg_abd=6.0, l_leg_abd=6.0)
-WALK = BodyPose(r_arm_flex=-25.0, l_arm_flex=25.0, r_elbow=20.0, l_elbow=25.0, r_leg_flex=22.0, l_leg_flex=-15.0, r_knee=10.0, l_knee=25.0)
-STAND = BodyPose()
-# The sample grid's fixed layouts: name -> (pose, azimuth, elevation).
+# The sample grid's fixed layouts: name -> (walk phase, or None for the canonical A-pose,
+# azimuth, elevation in degrees; azimuth 0 = in front of the body, 90 = on its left).
 GRID_VIEWS = {
-    "front": (WALK, 15.0, 5.0),
-    "side": (STAND, 90.0, 5.0),
-    "back": (STAND, 180.0, 5.0),
-    "apose": (A_POSE, 0.0, 5.0),
+    "front": (0.25, 15.0, 5.0),
+    "side": (0.25, 90.0, 5.0),
+    "back": (0.75, 180.0, 5.0),
+    "apose": (None, 0.0, 5.0),
 }
+GRID_RADIUS_M, GRID_FOV_DEG = 3.0, 40.0
+
+_BODIES: dict[str, Body] = {}
 
 
-def _limb_dir(abd: float, flex: float, side: float) -> np.ndarray:
-    """Unit direction of a limb hanging down, abducted toward `side` (+1 left, -1 right) and flexed forward."""
-    a, f = math.radians(abd), math.radians(flex)
-    d = np.array([side * math.sin(a), -math.cos(a), 0.0])
-    return np.array([d[0], d[1] * math.cos(f), -d[1] * math.sin(f)])
+def body_for(cfg: BodyConfig = BodyConfig()) -> Body:
+    """The canonical body of `cfg`, built once per process."""
+    key = config_hash(to_dict(cfg))
+    if key not in _BODIES:
+        _BODIES[key] = build_body(cfg)
+    return _BODIES[key]
 
 
-def joints_3d(pose: BodyPose, scale: float = 1.0) -> np.ndarray:
-    """(18, 3) world positions of the OpenPose-18 joints for `pose`."""
-    j = np.zeros((18, 3))
-    for i, p in _HEAD.items():
-        j[i] = p
-    for side, sh, el, wr, hip, kn, an, pre in ((-1, 2, 3, 4, 8, 9, 10, "r"), (1, 5, 6, 7, 11, 12, 13, "l")):
-        g = lambda name: getattr(pose, f"{pre}_{name}")  # noqa: E731
-        j[sh] = (side * _SHOULDER_X, _SHOULDER_Y, 0.0)
-        upper = _limb_dir(g("arm_abd"), g("arm_flex"), side)
-        j[el] = j[sh] + _UPPER_ARM * upper
-        j[wr] = j[el] + _FOREARM * _limb_dir(g("arm_abd"), g("arm_flex") + g("elbow"), side)
-        j[hip] = (side * _HIP_X, _HIP_Y, 0.0)
-        j[kn] = j[hip] + _THIGH * _limb_dir(g("leg_abd"), g("leg_flex"), side)
-        j[an] = j[kn] + _SHIN * _limb_dir(g("leg_abd"), g("leg_flex") - g("knee"), side)
-    return j * scale
+def grid_view(body: Body, name: str, size: int) -> tuple[Camera, PosedBody | None]:
+    """(camera, posed body or None = canonical) of grid view `name`, aimed at the body's middle."""
+    if name not in GRID_VIEWS:
+        raise ValueError(f"unknown grid view {name!r}; known: {sorted(GRID_VIEWS)}")
+    phase, az, el = GRID_VIEWS[name]
+    target = (0.0, 0.5 * float(body.vertices[:, 1].max()), 0.0)
+    camera = Camera.orbit(az, el, GRID_RADIUS_M, GRID_FOV_DEG, size, size, target=target)
+    posed = None if phase is None else body.pose(walk_pose(body, phase))
+    return camera, posed
 
 
-def keypoints_2d(pose: BodyPose, camera: Camera, scale: float = 1.0) -> np.ndarray:
-    """(18, 3) pixel keypoints (x, y, conf) of `pose` seen by `camera`, with face/ear culling."""
-    j = joints_3d(pose, scale)
-    pix, depth = camera.project(j)
-    to_cam = camera.center.numpy().astype(np.float64) - j[1]
-    to_cam /= np.linalg.norm(to_cam)
-    conf = np.ones(18)
-    facing = to_cam[2]  # the body faces +Z
-    if facing < -0.25:  # from behind: no nose
-        conf[0] = 0.0
-    if facing < -0.1:
-        conf[[14, 15]] = 0.0
-    elif facing < 0.3 and abs(to_cam[0]) > 0.6:  # profile: the far eye is hidden
-        conf[15 if to_cam[0] < 0 else 14] = 0.0
-    if to_cam[0] < -0.5:  # camera on the body's right: its left ear is hidden
-        conf[17] = 0.0
-    if to_cam[0] > 0.5:
-        conf[16] = 0.0
-    conf[depth <= 0] = 0.0
-    inside = (pix[:, 0] >= 0) & (pix[:, 0] < camera.width) & (pix[:, 1] >= 0) & (pix[:, 1] < camera.height)
-    conf[~inside] = 0.0
-    return np.concatenate([pix, conf[:, None]], axis=1)
-
-
-def view_label(azimuth: float) -> str:
-    az = azimuth % 360.0
-    if az <= 45 or az >= 315:
-        return "front"
-    if 135 <= az <= 225:
-        return "back"
-    return "side"
-
-
-def render_view(pose: BodyPose, azimuth: float, elevation: float, size: int, radius: float = 3.0, fov: float = 40.0, scale: float = 1.0) -> np.ndarray:
-    cam = Camera.orbit(azimuth, elevation, radius, fov, size, size, target=TARGET)
-    return draw_skeleton(keypoints_2d(pose, cam, scale), size, size)
-
-
-def grid_skeletons(size: int, names: tuple[str, ...]) -> list[tuple[str, np.ndarray]]:
-    """The fixed novel-pose layouts of the sample grid (front, side, back, apose)."""
+def grid_skeletons(size: int, names: tuple[str, ...], body_cfg: BodyConfig = BodyConfig()) -> list[tuple[str, np.ndarray]]:
+    """The fixed novel-pose layouts of the sample grid: (name, skeleton map (size, size, 3) uint8)."""
+    body = body_for(body_cfg)
     out = []
     for name in names:
-        if name not in GRID_VIEWS:
-            raise ValueError(f"unknown grid view {name!r}; known: {sorted(GRID_VIEWS)}")
-        pose, az, el = GRID_VIEWS[name]
-        out.append((name, render_view(pose, az, el, size)))
-    return out
-
-
-def random_pose(rng: np.random.Generator) -> BodyPose:
-    u = rng.uniform
-    return BodyPose(
-        r_arm_abd=u(0, 80), l_arm_abd=u(0, 80), r_arm_flex=u(-40, 70), l_arm_flex=u(-40, 70),
-        r_elbow=u(0, 100), l_elbow=u(0, 100), r_leg_abd=u(0, 20), l_leg_abd=u(0, 20),
-        r_leg_flex=u(-25, 35), l_leg_flex=u(-25, 35), r_knee=u(0, 40), l_knee=u(0, 40),
-    )
-
-
-def random_skeletons(n: int, size: int, seed: int) -> list[tuple[np.ndarray, str]]:
-    """`n` skeleton maps of random poses from random viewpoints: (uint8 HxWx3, view label)."""
-    rng = np.random.default_rng(seed)
-    out = []
-    for _ in range(n):
-        pose = random_pose(rng)
-        az, el = rng.uniform(0, 360), rng.uniform(-10, 25)
-        img = render_view(pose, az, el, size, radius=rng.uniform(2.7, 3.4), scale=rng.uniform(0.9, 1.08))
-        out.append((img, view_label(az)))
+        camera, posed = grid_view(body, name, size)
+        out.append((name, skeleton_map(body, camera, posed)[0]))
     return out
 
 
 def folder_skeletons(folder: Path, size: int) -> list[tuple[np.ndarray, str]]:
-    """Skeleton PNGs from a folder (e.g. the body model's rule), resized to `size`; a sidecar
-    `<name>.json` with {"view": "front"|"side"|"back"} gives the view phrase of the prompt."""
+    """Skeleton PNGs from a folder (the body model's `priors_poses/...` or a user's), resized to
+    `size`; a sidecar `<name>.json` with {"view": "front"|"side"|"back"} gives the prompt's view phrase."""
     files = sorted(Path(folder).glob("*.png"))
     if not files:
         raise InputError(f"{folder}: no skeleton PNGs found (priors.poses)")
@@ -172,7 +84,10 @@ def folder_skeletons(folder: Path, size: int) -> list[tuple[np.ndarray, str]]:
         if img.shape[:2] != (size, size):
             img = _fit_square(img, size)
         side = f.with_suffix(".json")
-        view = json.loads(side.read_text()).get("view", "") if side.exists() else ""
+        try:
+            view = json.loads(side.read_text()).get("view", "") if side.exists() else ""
+        except ValueError as exc:
+            raise InputError(f"{side}: not a readable JSON sidecar ({exc})") from None
         out.append((img, view))
     return out
 

@@ -16,6 +16,7 @@ from pfavatar.diffusion.backends import DiffusionConfig
 from pfavatar.diffusion.controlbooth import ControlBooth, ControlBoothConfig
 from pfavatar.diffusion.data import load_album, load_priors
 from pfavatar.diffusion.losslog import write_loss_log
+from pfavatar.body.config import BodyConfig
 from pfavatar.diffusion.samples import sample_grid
 from pfavatar.entry import common
 from pfavatar.io.atomic import atomic_dir, write_json
@@ -25,6 +26,7 @@ def main(argv=None):
     p = common.parser(__doc__)
     p.add_argument("--backend", required=True, help="resolved `diffusion` config as JSON")
     p.add_argument("--samples", required=True, help="prep/<subject>/samples.json")
+    p.add_argument("--body", default="{}", help="resolved `body` config as JSON (sample-grid skeletons)")
     p.add_argument("--priors", default=None, help="prior set folder (needed unless lambda_cppl is 0)")
     p.add_argument("--data-root", default=".", help="folder the samples.json paths are relative to (results/)")
     p.add_argument("--root", default=None, help="repository root (relative model paths)")
@@ -48,7 +50,8 @@ def main(argv=None):
         weights = trainer.save_weights(tmp)
         del trainer
         write_loss_log(history, tmp)
-        prompts = sample_grid(backend, tmp, cfg, meta["token"], meta["class_word"], tmp / "samples.png", root)
+        body = common.parse_params(BodyConfig, args.body, "body")
+        prompts = sample_grid(backend, tmp, cfg, meta["token"], meta["class_word"], tmp / "samples.png", root, body=body)
         write_json(tmp / "manifest.json", common.manifest(
             "controlbooth", cfg, cfg.seed, started, backend=json.loads(args.backend), kind=cfg.finetune,
             weights=weights, token=meta["token"], class_word=meta["class_word"], steps=len(history),

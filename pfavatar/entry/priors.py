@@ -1,4 +1,8 @@
-"""Rule `priors`: CPPL prior images from the frozen base model + ControlNet -> priors/<class>_<hash>/."""
+"""Rule `priors`: CPPL prior images from the frozen base model + ControlNet -> priors/<class>_<hash>/.
+
+The skeleton maps come from --poses: the body model's priors_poses/<n>_<size>_<seed>/ (rule
+prior_poses, `priors.poses: body`) or the user's folder named by `priors.poses`.
+"""
 
 import json
 import time
@@ -13,11 +17,25 @@ from pfavatar.entry import common
 from pfavatar.io.atomic import atomic_dir, write_json
 
 
+def _poses_provenance(folder: Path) -> dict:
+    """What made the skeleton maps: the folder and, for the body model's, its manifest's config."""
+    out = {"folder": str(folder)}
+    man = folder / "manifest.json"
+    if man.is_file():
+        try:
+            m = json.loads(man.read_text())
+        except ValueError:
+            return out
+        out.update({k: m[k] for k in ("stage", "config_hash", "config", "seed", "n", "size") if k in m})
+    return out
+
+
 def main(argv=None):
     p = common.parser(__doc__)
     p.add_argument("--backend", required=True, help="resolved `diffusion` config as JSON")
     p.add_argument("--class-word", required=True)
     p.add_argument("--pose-conditioning", choices=("true", "false"), default="true")
+    p.add_argument("--poses", default=None, help="skeleton-map folder (default: priors.poses unless it is `body`)")
     p.add_argument("--root", default=None, help="repository root (relative model paths)")
     p.add_argument("--threads", type=int, default=0, help="torch CPU threads (0 = torch's default)")
     p.add_argument("--out", required=True)
@@ -28,12 +46,13 @@ def main(argv=None):
     cfg = common.parse_params(PriorsConfig, args.params, "priors")
     backend = from_dict(DiffusionConfig, json.loads(args.backend), prefix="diffusion")
     pose = args.pose_conditioning == "true"
+    poses = Path(args.poses) if args.poses else None
     started = time.time()
     with atomic_dir(args.out) as tmp:
-        items = generate_priors(cfg, backend, args.class_word, pose, tmp, Path(args.root) if args.root else None)
+        items = generate_priors(cfg, backend, args.class_word, pose, tmp, Path(args.root) if args.root else None, poses)
         write_json(tmp / "manifest.json", common.manifest(
             "priors", cfg, cfg.seed, started, backend=json.loads(args.backend), class_word=args.class_word,
-            pose_conditioning=pose, images=len(items),
+            pose_conditioning=pose, images=len(items), poses=_poses_provenance(poses or Path(cfg.poses)),
         ))
 
 

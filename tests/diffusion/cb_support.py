@@ -76,6 +76,18 @@ def write_album(root: Path, subject: str = "fake", n_photos: int = 4, seed: int 
     return out
 
 
+def write_pose_folder(folder: Path, n: int = 4, size: int = RES, seed: int = 0) -> Path:
+    """A user-style folder of 2D skeleton PNGs + view sidecars (fast: no body model)."""
+    rng = np.random.default_rng(seed)
+    folder.mkdir(parents=True, exist_ok=True)
+    for i in range(n):
+        kp = _keypoints(rng, size, size)
+        kp[:, 2] = ((kp[:, 0] >= 0) & (kp[:, 0] < size) & (kp[:, 1] >= 0) & (kp[:, 1] < size)).astype(float)
+        cv2.imwrite(str(folder / f"pose_{i:05d}.png"), cv2.cvtColor(draw_skeleton(kp, size, size), cv2.COLOR_RGB2BGR))
+        (folder / f"pose_{i:05d}.json").write_text(json.dumps({"view": ("front", "side", "back")[i % 3]}))
+    return folder
+
+
 CFG = ControlBoothConfig(max_steps=4, resolution=RES, checkpoint_every=0, learning_rate=1e-3, text_encoder_lr=1e-3)
 
 

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from cb_support import RES, write_album
+from cb_support import RES, write_album, write_pose_folder
 from pfavatar.diffusion.backends import DiffusionConfig
 
 
@@ -26,7 +26,8 @@ def prior_dir(tmp_path_factory, backend) -> Path:
     from pfavatar.diffusion.priors import PriorsConfig, generate_priors
 
     out = tmp_path_factory.mktemp("priors") / "woman_test"
-    generate_priors(PriorsConfig(num_images=4, resolution=RES, steps=2, batch_size=4), backend, "woman", True, out)
+    poses = write_pose_folder(out.parent / "poses", n=4)
+    generate_priors(PriorsConfig(num_images=4, resolution=RES, steps=2, batch_size=4, poses=str(poses)), backend, "woman", True, out)
     return out
 
 
@@ -35,7 +36,8 @@ def vanilla_prior_dir(tmp_path_factory, backend) -> Path:
     from pfavatar.diffusion.priors import PriorsConfig, generate_priors
 
     out = tmp_path_factory.mktemp("priors") / "woman_vanilla"
-    generate_priors(PriorsConfig(num_images=2, resolution=RES, steps=2, batch_size=2), backend, "woman", False, out)
+    poses = write_pose_folder(out.parent / "poses", n=2)
+    generate_priors(PriorsConfig(num_images=2, resolution=RES, steps=2, batch_size=2, poses=str(poses)), backend, "woman", False, out)
     return out
 
 

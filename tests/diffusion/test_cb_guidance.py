@@ -4,7 +4,7 @@ import torch
 
 from pfavatar.diffusion.guidance import GuidanceModel
 
-from cb_support import RES, make, write_album
+from cb_support import RES, make, write_album, write_pose_folder
 
 
 def test_predict_noise_cfg_and_pose(backend):
@@ -30,7 +30,8 @@ def test_guidance_loads_controlbooth_output(backend, tmp_path):
     from pfavatar.diffusion.priors import PriorsConfig, generate_priors
 
     priors = tmp_path / "p"
-    generate_priors(PriorsConfig(num_images=2, resolution=RES, steps=1, batch_size=2), backend, "woman", True, priors)
+    cfg = PriorsConfig(num_images=2, resolution=RES, steps=1, batch_size=2, poses=str(write_pose_folder(tmp_path / "poses", 2)))
+    generate_priors(cfg, backend, "woman", True, priors)
     tr = make(backend, album, priors, max_steps=2)
     tr.train()
     tr.save_weights(tmp_path / "cb")

@@ -1,16 +1,22 @@
-"""CPPL prior sets: generated from skeleton maps with class prompts, cached per class and setting."""
+"""CPPL prior sets: generated from skeleton maps with class prompts, cached per class and setting;
+the skeletons (priors and sample grid) are the body model's."""
 
 import json
+from dataclasses import replace
 
 import cv2
 import numpy as np
+import pytest
 
+from pfavatar.body.config import BodyConfig
+from pfavatar.body.skeleton import project_keypoints, skeleton_map
 from pfavatar.diffusion import skeletons
 from pfavatar.diffusion.backends import DiffusionConfig
 from pfavatar.diffusion.priors import PriorsConfig, generate_priors, prior_set_name, prompt_for
+from pfavatar.errors import InputError
 from pfavatar.pose.openpose import palette
 
-from cb_support import RES
+from cb_support import RES, write_pose_folder
 
 
 def test_prior_set_contents(prior_dir):
@@ -26,7 +32,7 @@ def test_prior_set_contents(prior_dir):
 
 
 def test_priors_deterministic(backend, tmp_path):
-    cfg = PriorsConfig(num_images=2, resolution=RES, steps=2, batch_size=2, seed=3)
+    cfg = PriorsConfig(num_images=2, resolution=RES, steps=2, batch_size=2, seed=3, poses=str(write_pose_folder(tmp_path / "p", 2)))
     generate_priors(cfg, backend, "man", True, tmp_path / "a")
     generate_priors(cfg, backend, "man", True, tmp_path / "b")
     for name in ("images/00000.png", "images/00001.png", "poses/00001.png"):
@@ -42,6 +48,19 @@ def test_prior_set_name_is_per_class_and_setting():
     assert name != prior_set_name(c, b, "woman", False)
     assert name != prior_set_name(c, DiffusionConfig(base_model="tiny"), "woman", True)
     assert name == prior_set_name(c, DiffusionConfig(device="cpu"), "woman", True)  # device: same images
+    # the body settings shape the skeletons of `poses: body`, and only those
+    assert name != prior_set_name(c, b, "woman", True, BodyConfig(prior_pose_scale=0.5))
+    assert name != prior_set_name(c, b, "woman", True, BodyConfig(shape={"height": 0.9}))
+    own = replace(c, poses="my_poses")
+    assert prior_set_name(own, b, "woman", True) == prior_set_name(own, b, "woman", True, BodyConfig(prior_pose_scale=0.5))
+
+
+def test_body_poses_need_the_body_models_folder(backend, tmp_path):
+    with pytest.raises(InputError, match=r"priors_poses/3_64_7"):
+        generate_priors(PriorsConfig(num_images=3, resolution=64, seed=7), backend, "woman", True, tmp_path / "o")
+    with pytest.raises(ValueError, match="64"):
+        PriorsConfig(resolution=32)  # smaller than rule prior_poses draws
+    PriorsConfig(resolution=32, poses="own_folder")  # a user's folder is resized
 
 
 def test_prompt_for_view_phrase():
@@ -50,22 +69,35 @@ def test_prompt_for_view_phrase():
     assert prompt_for(t, "woman", "") == "a photo of a woman, full body"
 
 
-def test_random_skeletons_deterministic_and_in_convention():
-    a = skeletons.random_skeletons(6, 64, seed=5)
-    b = skeletons.random_skeletons(6, 64, seed=5)
-    assert all(np.array_equal(x[0], y[0]) for x, y in zip(a, b))
-    assert not np.array_equal(a[0][0], skeletons.random_skeletons(1, 64, seed=6)[0][0])
-    colours = palette(with_hands=False)
-    for img, _ in a:
-        assert img.any()
-        assert {tuple(int(v) for v in c) for c in img.reshape(-1, 3)} <= colours  # drawn by draw_skeleton
+def test_folder_skeletons_letterbox_and_sidecar_views(tmp_path):
+    img = np.zeros((40, 20, 3), np.uint8)
+    img[:, :] = (255, 0, 0)
+    cv2.imwrite(str(tmp_path / "a.png"), img)
+    (tmp_path / "a.json").write_text(json.dumps({"view": "back"}))
+    cv2.imwrite(str(tmp_path / "b.png"), img)
+    (got_a, view_a), (got_b, view_b) = skeletons.folder_skeletons(tmp_path, 20)
+    assert view_a == "back" and view_b == ""
+    assert got_a.shape == (20, 20, 3) and got_a[:, 5:15].any() and not got_a[:, :5].any()  # not stretched
+    with pytest.raises(InputError, match="no skeleton PNGs"):
+        skeletons.folder_skeletons(tmp_path / "empty", 20)
 
 
-def test_back_view_hides_the_face():
-    cam_back = skeletons.Camera.orbit(180, 0, 3.0, 40, 128, 128, target=skeletons.TARGET)
-    cam_front = skeletons.Camera.orbit(0, 0, 3.0, 40, 128, 128, target=skeletons.TARGET)
-    back = skeletons.keypoints_2d(skeletons.STAND, cam_back)
-    front = skeletons.keypoints_2d(skeletons.STAND, cam_front)
-    assert (front[[0, 14, 15], 2] > 0).all() and (back[[0, 14, 15], 2] == 0).all()
-    # seen from the front, the body's right shoulder (index 2) is on the image left
-    assert front[2, 0] < front[5, 0] and back[2, 0] > back[5, 0]
+def test_grid_skeletons_are_the_body_models():
+    body = skeletons.body_for()
+    assert skeletons.body_for() is body  # one body per process
+    size = 96
+    grid = dict(skeletons.grid_skeletons(size, ("front", "side", "back", "apose")))
+    colours = palette(with_hands=True)
+    kp = {}
+    for name, img in grid.items():
+        camera, posed = skeletons.grid_view(body, name, size)
+        assert np.array_equal(img, skeleton_map(body, camera, posed)[0])  # the body's skeleton, drawn once
+        assert img.any() and {tuple(int(v) for v in c) for c in img.reshape(-1, 3)} <= colours | {(0, 0, 0)}
+        kp[name] = project_keypoints(body, camera, posed).body
+    front, back, apose = kp["front"], kp["back"], kp["apose"]
+    assert (front[[0, 14, 15], 2] > 0).all() and (back[[0, 14, 15], 2] == 0).all()  # culled from behind
+    assert front[2, 0] < front[5, 0] and back[2, 0] > back[5, 0]  # the body's right is on the image left from the front
+    for sh, wr in ((2, 4), (5, 7)):  # canonical A-pose: arms ~45 degrees below horizontal
+        dx, dy = abs(apose[wr, 0] - apose[sh, 0]), apose[wr, 1] - apose[sh, 1]
+        assert dy > 0 and 0.6 < dy / dx < 1.6
+    assert not np.array_equal(grid["front"], grid["apose"])  # a walk pose, not the A-pose
