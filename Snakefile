@@ -14,4 +14,5 @@ workdir: str(RESULTS)
 include: "workflow/rules/body.smk"
 include: "workflow/rules/preprocess.smk"
 include: "workflow/rules/controlbooth.smk"
+include: "workflow/rules/nerf.smk"
 include: "workflow/rules/avatar.smk"

@@ -18,6 +18,7 @@ profiles:
     synth: {n_photos: 12, gender: 1.0}
     diffusion: {base_model: tiny, controlnet: tiny}
     priors: {num_images: 16, resolution: 64, steps: 10}
+    nerf: {field: {hash_grid: {n_levels: 12, log2_table_size: 15, max_resolution: 512}, hidden_dim: 32}}
     controlbooth: {max_steps: 100, resolution: 64, learning_rate: 1.0e-3, text_encoder_lr: 1.0e-3, sample_steps: 10, checkpoint_every: 50}
 
 # ---- stage 1 preprocessing (issue 2) ----
@@ -152,5 +153,48 @@ controlbooth:               # stage 1: personalize the pose-aware model on the a
   sample_seed: 1            # sample grid seed (the same for the personalized and the base model)
 
 # ---- NeRF (issue 5) ----
+nerf:                       # the avatar's Instant-NGP field, occupancy grid, renderer and exports (used by boothavatar)
+  field:
+    hash_grid:
+      n_levels: 16              # resolution levels of the multi-resolution hash encoding
+      features_per_level: 2     # feature channels stored per table entry
+      log2_table_size: 17       # entries per level = 2**this (Instant-NGP uses 19; 17 keeps CPU Adam fast)
+      base_resolution: 16       # grid resolution of the coarsest level (over the longest bbox side)
+      max_resolution: 1024      # grid resolution of the finest level (1024 over ~2 m: ~2 mm cells)
+      backend: auto             # auto: tiny-cuda-nn on CUDA when importable, else pure torch; or torch / tcnn
+    hidden_dim: 64              # width of the density and colour MLPs
+    geo_feature_dim: 15         # features passed from the density MLP to the colour MLP
+    density_activation: trunc_exp  # raw + prior bias -> density: trunc_exp or softplus
+    mesh_prior:
+      sigma_inside: 100.0       # density (1/m) inside the body mesh at initialization: ~opaque through 5 cm
+      shell_width: 0.01         # metres: width of the smooth sigmoid shell around the mesh surface
+      min_log_bias: -8.0        # floor of the log-density bias far outside the body (keeps growth possible)
+      grid_resolution: 96       # SDF/bias grid cells along the longest bbox side (trilinearly sampled)
+      padding: 0.12             # metres added around the mesh bbox to form the field's bbox (hair, clothes)
+  occupancy:
+    resolution: 64              # cells along the longest bbox side (other sides proportional)
+    threshold: 1.0              # density (1/m) above which a cell is occupied (alpha ~0.01 at a 1 cm step)
+    decay: 0.95                 # EMA decay of each cell's density between updates (Instant-NGP)
+    dilation: 1                 # occupied cells grown by this many cells so the field can grow and nothing thin is culled
+    update_every: 16            # training steps between grid updates
+    warmup_steps: 256           # before this step every cell is re-evaluated; afterwards a random quarter
+  render:
+    step_size: 0.01             # metres between samples along a ray (uniform marching through the bbox)
+    max_steps: 512              # cap on candidate samples per ray
+    early_stop_transmittance: 0.001  # stop a ray once its transmittance drops below this (0: never)
+    march_block: 16             # samples per ray evaluated per early-termination round
+    chunk_rays: 32768           # rays rendered per chunk (bounds memory at any resolution)
+    train_background: random    # background while training: random (solid colour per step), white or black
+    export_background: [1.0, 1.0, 1.0]  # RGB background of exported renders
+  export:
+    turntable_frames: 60        # frames of the turntable video (one revolution)
+    turntable_fps: 20           # frames per second of the turntable mp4
+    turntable_size: 512         # turntable frame width and height in pixels
+    orbit_elevation_deg: 5.0    # camera elevation of orbit renders
+    orbit_radius: 3.0           # metres from the body centre
+    orbit_fov_deg: 40.0         # vertical field of view of orbit renders
+    mesh_resolution: 192        # marching-cubes cells along the longest bbox side
+    mesh_density_level: 20.0    # iso-level of density (1/m) for the extracted surface
+
 # ---- BoothAvatar and outputs (issue 6) ----
 # SECTION boothavatar

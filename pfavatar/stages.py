@@ -20,6 +20,7 @@ STAGES: dict[str, str] = {
     "diffusion": "pfavatar.diffusion.backends:DiffusionConfig",
     "priors": "pfavatar.diffusion.priors:PriorsConfig",
     "controlbooth": "pfavatar.diffusion.controlbooth:ControlBoothConfig",
+    "nerf": "pfavatar.nerf.config:NerfConfig",
 }
 
 

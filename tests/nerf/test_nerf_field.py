@@ -1,0 +1,103 @@
+"""Field: mesh-initialized density, activations, occupancy updates, checkpoints without training state."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import pytest
+import torch
+import trimesh
+
+from pfavatar.errors import InputError
+from pfavatar.nerf.checkpoint import load_field, save_field
+from pfavatar.nerf.config import MeshPriorConfig, OccupancyConfig
+from pfavatar.nerf.field import AvatarField, trunc_exp
+from pfavatar.nerf.occupancy import OccupancyGrid
+from pfavatar.nerf.render import render
+
+
+def box_field(small_cfg, activation="trunc_exp"):
+    box = trimesh.creation.box((0.4, 1.0, 0.3))
+    box.apply_translation([0.0, 0.5, 0.0])
+    cfg = replace(small_cfg.field, density_activation=activation, mesh_prior=MeshPriorConfig(grid_resolution=48))
+    field = AvatarField(cfg)
+    field.init_from_mesh(box.vertices, box.faces)
+    return field
+
+
+@pytest.mark.parametrize("activation", ["trunc_exp", "softplus"])
+def test_init_from_mesh_makes_the_inside_dense_with_a_smooth_shell(small_cfg, activation):
+    field = box_field(small_cfg, activation)
+    assert torch.allclose(field.bbox_min, torch.tensor([-0.32, -0.12, -0.27]), atol=1e-5)
+    prior = field.cfg.mesh_prior
+    x = torch.tensor([[0.0, 0.5, 0.0], [0.0, 0.5, 0.13], [0.0, 0.5, 0.15], [0.0, 0.5, 0.17], [0.0, 0.5, 0.26]])
+    with torch.no_grad():
+        sigma = field.density(x)
+    assert sigma[0] > 0.5 * prior.sigma_inside  # deep inside: dense
+    assert sigma[0] > sigma[1] > sigma[2] > sigma[3] > sigma[4]  # decreasing through the shell
+    assert 0.2 * prior.sigma_inside < sigma[2] < 0.8 * prior.sigma_inside  # surface: about half
+    assert sigma[4] < 0.02  # 11 shell widths outside: nearly empty
+    assert field.density(torch.tensor([[0.0, 3.0, 0.0]])).item() == 0.0  # outside the bbox
+
+
+def test_trunc_exp_is_exp_with_clamped_gradient():
+    x = torch.tensor([0.0, 2.0, 30.0], requires_grad=True)
+    y = trunc_exp(x)
+    assert torch.allclose(y, torch.exp(x.detach()))
+    (g,) = torch.autograd.grad(y.sum(), x)
+    assert torch.allclose(g, torch.exp(torch.tensor([0.0, 2.0, 15.0])))
+
+
+def test_occupancy_update_follows_the_density(small_cfg):
+    field = box_field(small_cfg)
+    occ = OccupancyGrid(OccupancyConfig(resolution=32, dilation=0, decay=0.5), field=field)
+    assert occ.occupied_fraction() == 1.0  # before any update nothing is culled
+    occ.fill_from_field(field, samples_per_cell=2, generator=torch.Generator().manual_seed(0))
+    inside = torch.tensor([[0.0, 0.5, 0.0]])
+    outside = torch.tensor([[0.0, 0.5, 0.24]])
+    assert occ.occupied_at(inside).item() and not occ.occupied_at(outside).item()
+    assert 0.1 < occ.occupied_fraction() < 0.7
+    moved = trimesh.creation.box((0.4, 1.0, 0.1))  # the body thins to z in [-0.05, 0.05] + moves to z = 0.2
+    moved.apply_translation([0.0, 0.5, 0.2])
+    field.init_from_mesh(moved.vertices, moved.faces, fit_bbox=False)
+    for step in range(12):  # EMA decays the old cells, the new ones light up
+        occ.update(field, step=step, generator=torch.Generator().manual_seed(step))
+    assert occ.occupied_at(outside).item() and not occ.occupied_at(inside).item()
+
+
+def test_checkpoint_round_trip_renders_identically(tmp_path, body_field):
+    from pfavatar.body.camera import Camera
+
+    field, occ = body_field
+    with torch.no_grad():
+        field.encoding.table.uniform_(-0.5, 0.5)
+    path = tmp_path / "ckpt" / "field.safetensors"
+    save_field(path, field, occ, extra={"step": 3})
+    assert path.is_file() and path.with_suffix(".json").is_file()
+    loaded, loaded_occ = load_field(path)
+    cam = Camera.orbit(45, 0, 3.0, 40.0, 24, 24, target=(0, 0.88, 0))
+    with torch.no_grad():
+        a, b = render(field, occ, cam), render(loaded, loaded_occ, cam)
+    assert torch.equal(a["rgb"], b["rgb"]) and torch.equal(loaded_occ.occupied, occ.occupied)
+    assert loaded.cfg == field.cfg and loaded.log_bias.shape == field.log_bias.shape
+
+
+def test_load_field_names_the_bad_file(tmp_path):
+    with pytest.raises(InputError, match="not found"):
+        load_field(tmp_path / "missing.safetensors")
+    bad = tmp_path / "bad.safetensors"
+    bad.write_bytes(b"not safetensors")
+    bad.with_suffix(".json").write_text('{"format": "pfavatar-nerf"}')
+    with pytest.raises(InputError, match="bad.safetensors"):
+        load_field(bad)
+
+
+def test_config_yaml_documents_the_defaults():
+    from pathlib import Path
+
+    from pfavatar.config import load_yaml
+    from pfavatar.nerf.config import NerfConfig
+    from pfavatar.settings import stage_config
+
+    config = load_yaml(Path(__file__).resolve().parents[2] / "config" / "config.yaml")
+    assert stage_config(config, "nerf") == NerfConfig()
