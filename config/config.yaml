@@ -19,8 +19,13 @@ profiles:
     diffusion: {base_model: tiny, controlnet: tiny}
     priors: {num_images: 16, resolution: 64, steps: 10}
     nerf:
-      field: {hash_grid: {n_levels: 12, log2_table_size: 15, max_resolution: 512}, hidden_dim: 32}
-      export: {turntable_frames: 24, turntable_size: 192, mesh_resolution: 128}
+      field: {hash_grid: {n_levels: 12, log2_table_size: 15, max_resolution: 512}, hidden_dim: 32, mesh_prior: {shell_width: 0.008}}
+      export: {turntable_frames: 24, turntable_size: 256, mesh_resolution: 128}
+    boothavatar:
+      train: {steps: 250, resolution: {kind: step, points: [[0.0, 32], [0.5, 64]]}, unet_resolution: 64, checkpoint_every: 125, validate_every: 125, validation_size: 96, log_every: 10}
+      weights: {sds: 0.01}
+      album: {rays_per_step: 512, fit: {global_iters: 40, pose_iters: 100}}
+      geo: {num_points: 8000, batch: 1024}
     controlbooth: {max_steps: 100, resolution: 64, learning_rate: 1.0e-3, text_encoder_lr: 1.0e-3, sample_steps: 10, checkpoint_every: 50}
 
 # ---- stage 1 preprocessing (issue 2) ----
@@ -199,3 +204,88 @@ nerf:                       # the avatar's Instant-NGP field, occupancy grid, re
     mesh_density_level: 20.0    # iso-level of density (1/m) for the extracted surface
 
 # ---- BoothAvatar and outputs (issue 6) ----
+boothavatar:                # stage 2: distil the canonical NeRF avatar -> boothavatar/<subject>/ (resumable state in work/boothavatar/<subject>/)
+  personalized: true        # SDS with ControlBooth's weights (false: the base model)
+  train:
+    steps: 3000             # optimizer steps
+    seed: 0                 # seed of every random draw (cameras, timesteps, noise, ray batches)
+    lr: 0.01                # Adam learning rate of hash grid and MLPs; schedulable: a number or {kind: linear|step|cosine, points: [[where, value], ...], unit: fraction|step}
+    resolution: {kind: step, points: [[0.0, 64], [0.25, 128], [0.5, 256], [0.75, 512]]}  # NeRF render side (px) over training: multi-resolution (a number = ablation "one fixed resolution")
+    unet_resolution: 512    # renders are upsampled to this side for the VAE/UNet (tiny backend: 64)
+    checkpoint_every: 500   # steps between resumable checkpoints (0 = only at the end)
+    validate_every: 500     # steps between validation renders (0 = never)
+    validation_size: 128    # side of validation renders
+    log_every: 25           # steps between log lines
+  sds:
+    guidance_scale: 7.5     # classifier-free guidance scale (schedulable)
+    t_min: 0.02             # lowest timestep, fraction of T (schedulable)
+    t_max: {kind: linear, points: [[0.0, 0.98], [0.6, 0.5]]}  # highest timestep, annealed over training (schedulable)
+    weighting: sds          # w(t): sds (1 - alpha_bar, DreamFusion) | uniform | snr_sqrt
+    grad_clip: 0.0          # clip the SDS gradient's per-sample L2 norm (0 = off)
+    grad_clip_value: 0.0    # clip each element of the SDS gradient (0 = off)
+    skeleton: true          # condition on the canonical body's skeleton map (false = ablation "vanilla SDS")
+  geo:
+    enabled: true           # L_geo on hands and face (false = ablation)
+    weight: 1.0             # lambda_geo (paper: 1.0)
+    parts: [face, left_hand, right_hand]  # body-model regions whose part meshes are constrained
+    tau_max: 20.0           # density floor on the mesh (1/m)
+    tau_min: 0.5            # density ceiling off the mesh (1/m)
+    normalize: true         # hinges divided by tau_max (keeps lambda_geo = 1 on the scale of the other terms)
+    inside_depth: 0.003     # on-mesh points lie up to this far inside the surface (m)
+    outside_min: 0.01       # off-mesh points lie between outside_min and outside_max outside the surface (m)
+    outside_max: 0.04
+    num_points: 20000       # points drawn once per run, per kind
+    batch: 4096             # points per step, per kind
+  album:                    # the album's own pixels (beyond the paper; TeCH does it for one image)
+    enabled: true           # photometric + silhouette loss on fitted photos (false = ablation)
+    fit:                    # per-photo body pose + camera fit to the OpenPose keypoints
+      fov_deg: 50.0         # assumed vertical field of view of the photos
+      yaw_starts: 4         # facing directions tried per photo
+      global_iters: 60      # Adam iterations on the camera only
+      pose_iters: 150       # then on camera + body pose
+      lr: 0.03              # Adam learning rate (cosine-decayed)
+      pose_prior: 0.02      # weight of the pose prior towards the canonical pose
+      robust_scale: 0.3     # Geman-McClure scale of keypoint residuals (x the person's 2D size)
+      min_confidence: 0.3   # keypoints below this confidence are ignored
+      min_keypoints: 6      # photos with fewer usable keypoints are not used
+      max_error: 0.05       # photos whose mean keypoint error exceeds this fraction of the person's height are dropped
+    resolution: 128         # photos are used at this longer side (px)
+    samples_per_ray: 48     # samples per photo ray, over the stretch where it passes near the posed body
+    max_distance: 0.04      # samples farther than this from the posed body are empty (m)
+    round_trip_tolerance: 0.02  # drop samples whose canonical point does not skin back within this (m)
+    dilate_px: 2            # outside-mask pixels this close to the fitted body are "unknown" (occluders): no silhouette loss
+    background_keep: 0.5    # fraction of background rays kept (they teach emptiness around the body)
+    rays_per_step: 1024     # photo rays per step
+    silhouette_weight: 0.5  # silhouette term weight relative to the photometric term
+    use_head_crops: false   # also use head crops (off: they repeat the photos' pixels)
+  weights:                  # loss weights, each schedulable
+    sds: 1.0                # 3D-SDS (0 = no diffusion model is loaded)
+    geo: 1.0                # multiplies geo.weight
+    album: 1.0              # album photometric + silhouette term
+  camera:                   # camera sampler around the canonical body (pfavatar.body.sampler)
+    width: 512              # rendered at train.resolution; these set the aspect
+    height: 512
+    azimuth_deg: [-180.0, 180.0]       # full azimuth range (0 = front)
+    azimuth_start_deg: [-180.0, 180.0] # azimuth range at the start
+    elevation_deg: [-10.0, 45.0]       # full elevation range
+    elevation_start_deg: [0.0, 20.0]   # elevation range at the start (widens until widen_until)
+    radius: [2.6, 3.4]                 # camera distance from the body centre (m)
+    radius_start: [2.9, 3.2]           # distance range at progress 0
+    fov_deg: [38.0, 45.0]              # vertical field of view range
+    target_jitter: 0.05                # look-at jitter (m)
+    widen_until: 0.5                   # fraction of training at which the full ranges are reached
+    overhead_deg: 60.0                 # elevation above which the view label is "overhead"
+    face: {probability: 0.15, radius: [0.45, 0.7], elevation_deg: [-10.0, 25.0], fov_deg: [30.0, 40.0]}   # face zoom-ins
+    hands: {probability: 0.05, radius: [0.35, 0.6], elevation_deg: [-20.0, 40.0], fov_deg: [30.0, 40.0]}  # hand zoom-ins
+    feet: {probability: 0.03, radius: [0.6, 0.9], elevation_deg: [0.0, 40.0], fov_deg: [30.0, 40.0]}      # feet zoom-ins
+  prompt:
+    template: "a photo of {token} {class_word}, {view} view, {part}"  # view-dependent SDS prompt ({token} {class_word} from prep; {view} front/side/back/overhead; {part} full body / close-up ...)
+    negative: ""            # the unconditional prompt of classifier-free guidance
+
+render:                     # the finished avatar -> avatar/<subject>/ (turntable and mesh settings: nerf.export)
+  view_size: 512            # side of the 4 GT-protocol views 0/90/180/270
+  turntable: true           # write turntable.mp4
+  mesh: true                # write avatar.glb
+  evaluate: true            # evaluation.json against a synthetic album's GT views
+  evaluate_body_init: true  # also score the body-only initialisation, for comparison
+  metrics: []               # extra learned metrics (lpips, clip_i, dino): need local weights, register them in pfavatar.evaluate.metrics

@@ -49,7 +49,9 @@ def _convert(tp: Any, value: Any, key: str) -> Any:
             try:
                 return _convert(arg, value, key)
             except ConfigError as exc:
-                errors.append(str(exc))
+                # a mapping's real mistake is inside it: report the structured member's error
+                structured = dataclasses.is_dataclass(arg) or get_origin(arg) is dict
+                errors.insert(0, str(exc)) if structured and isinstance(value, dict) else errors.append(str(exc))
         raise ConfigError(errors[0] if errors else f"{key}: invalid value {value!r}")
     if origin is Literal:
         if value not in get_args(tp):

@@ -21,6 +21,8 @@ STAGES: dict[str, str] = {
     "priors": "pfavatar.diffusion.priors:PriorsConfig",
     "controlbooth": "pfavatar.diffusion.controlbooth:ControlBoothConfig",
     "nerf": "pfavatar.nerf.config:NerfConfig",
+    "boothavatar": "pfavatar.avatar.trainer:BoothAvatarConfig",
+    "render": "pfavatar.avatar.outputs:RenderOutputsConfig",
 }
 
 

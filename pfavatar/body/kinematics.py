@@ -15,18 +15,21 @@ import torch
 
 
 def rotvec_to_matrix(rotvec: torch.Tensor) -> torch.Tensor:
-    """(..., 3) axis-angle -> (..., 3, 3) rotation matrices (Rodrigues, stable near 0)."""
-    theta = rotvec.norm(dim=-1, keepdim=True)
-    small = theta < 1e-8
-    axis = rotvec / torch.where(small, torch.ones_like(theta), theta)
-    x, y, z = axis.unbind(-1)
+    """(..., 3) axis-angle -> (..., 3, 3) rotation matrices.
+
+    Rodrigues on the unnormalised skew matrix W: R = I + a W + b W^2 with a = sin(t)/t and
+    b = (1 - cos t)/t^2 (Taylor series near 0), so the gradient is right at the zero rotation
+    (pose fitting starts there)."""
+    theta2 = (rotvec * rotvec).sum(-1, keepdim=True)
+    small = theta2 < 1e-6
+    theta = torch.sqrt(torch.where(small, torch.ones_like(theta2), theta2))
+    a = torch.where(small, 1 - theta2 / 6, torch.sin(theta) / theta)[..., None]
+    b = torch.where(small, 0.5 - theta2 / 24, (1 - torch.cos(theta)) / torch.where(small, torch.ones_like(theta2), theta2))[..., None]
+    x, y, z = rotvec.unbind(-1)
     zero = torch.zeros_like(x)
-    K = torch.stack([zero, -z, y, z, zero, -x, -y, x, zero], dim=-1).reshape(*rotvec.shape[:-1], 3, 3)
-    s = torch.sin(theta)[..., None]
-    c = torch.cos(theta)[..., None]
-    eye = torch.eye(3, dtype=rotvec.dtype, device=rotvec.device).expand_as(K)
-    R = eye + s * K + (1 - c) * (K @ K)
-    return torch.where(small[..., None], eye, R)
+    W = torch.stack([zero, -z, y, z, zero, -x, -y, x, zero], dim=-1).reshape(*rotvec.shape[:-1], 3, 3)
+    eye = torch.eye(3, dtype=rotvec.dtype, device=rotvec.device).expand_as(W)
+    return eye + a * W + b * (W @ W)
 
 
 def matrix_to_rotvec(R: torch.Tensor) -> torch.Tensor:

@@ -115,3 +115,11 @@ def test_unsafe_subject_name_refused(tmp_path):
     cfg.write_text("subjects:\n  '../etc':\n    album: /tmp\n")
     proc = run_snakemake(tmp_path / "results", ["prep/demo"], flags=("-n",), configfiles=(cfg,), check=False)
     assert proc.returncode != 0 and "is not a safe identifier" in proc.stdout + proc.stderr
+
+
+def test_dry_run_of_the_demo_avatar_lists_the_whole_chain(tmp_path):
+    proc = run_snakemake(tmp_path / "results", ["avatar/demo"], flags=("-n",))
+    assert planned_jobs(proc.stdout + proc.stderr) == {
+        "synth", "ingest", "segment", "pose", "crops", "captions", "prep", "prior_poses", "priors",
+        "controlbooth", "boothavatar", "render",
+    }

@@ -1,1 +1,56 @@
-# Stage 2 (BoothAvatar), rendering and the final avatar/<subject> target: filled by the BoothAvatar issue.
+# Stage 2 (issue 6): BoothAvatar and the finished avatar.
+#   boothavatar/<subject>/  canonical NeRF (avatar.safetensors + .json), loss history + curves, album fit report, validation renders
+#   avatar/<subject>/       the deliverable: NeRF, 4 GT-protocol views + masks, turntable.mp4, avatar.glb, summary.png, evaluation.json
+
+
+rule boothavatar:
+    input:
+        prep="prep/{subject}",
+        controlbooth="controlbooth/{subject}",
+    output:
+        directory("boothavatar/{subject}"),
+    params:
+        cfg=stage_params("boothavatar"),
+        nerf=stage_params("nerf"),
+        body=stage_params("body"),
+        backend=stage_params("diffusion"),
+        root=str(ROOT),
+    log:
+        "logs/boothavatar/{subject}.log",
+    benchmark:
+        "benchmarks/boothavatar/{subject}.tsv"
+    threads: 2
+    resources:
+        mem_mb=16000,
+        gpu=1,
+    shell:
+        "{PY} pfavatar.entry.boothavatar --params {params.cfg:q} --nerf {params.nerf:q} --body {params.body:q}"
+        " --backend {params.backend:q} --samples {input.prep}/samples.json --controlbooth {input.controlbooth}"
+        " --data-root . --root {params.root:q} --work work/boothavatar/{wildcards.subject} --threads {threads}"
+        " --out {output} --log {log}"
+
+
+rule render:
+    input:
+        avatar="boothavatar/{subject}",
+        prep="prep/{subject}",
+        controlbooth="controlbooth/{subject}",
+        album=synth_album,
+    output:
+        directory("avatar/{subject}"),
+    params:
+        cfg=stage_params("render"),
+        nerf=stage_params("nerf"),
+        body=stage_params("body"),
+        album=album,
+    log:
+        "logs/render/{subject}.log",
+    benchmark:
+        "benchmarks/render/{subject}.tsv"
+    threads: 2
+    resources:
+        mem_mb=8000,
+    shell:
+        "{PY} pfavatar.entry.render_avatar --params {params.cfg:q} --nerf {params.nerf:q} --body {params.body:q}"
+        " --avatar {input.avatar} --prep {input.prep} --controlbooth {input.controlbooth} --album {params.album:q}"
+        " --threads {threads} --out {output} --log {log}"

@@ -1,0 +1,99 @@
+"""Demo avatar fidelity: the trained avatar vs the body-only initialisation vs the same run
+without the album photometric term (and other ablations), on a synthetic subject's GT views.
+
+Runs after `snakemake --cores 2 avatar/demo` (it reuses prep/ and controlbooth/ of the results
+folder and the subject's resolved config, profile included), trains each ablation in-process
+with the same seed and prints one JSON line per variant.
+
+    python benchmarks/boothavatar_ablation.py --subject demo --variants no_album
+    python benchmarks/boothavatar_ablation.py --variants full no_album no_geo vanilla_sds --size 256
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from pfavatar.avatar.album import AlbumTerm  # noqa: E402
+from pfavatar.avatar.outputs import gt_views_folder, load_gt, protocol_cameras  # noqa: E402
+from pfavatar.avatar.trainer import BoothAvatar, init_field, render_cameras  # noqa: E402
+from pfavatar.body.config import build_body  # noqa: E402
+from pfavatar.config import deep_merge, from_dict, load_yaml  # noqa: E402
+from pfavatar.evaluate.metrics import evaluate_views  # noqa: E402
+from pfavatar.nerf.occupancy import OccupancyGrid  # noqa: E402
+from pfavatar import settings  # noqa: E402
+
+VARIANTS = {
+    "full": {},
+    "no_sds": {"weights": {"sds": 0.0}},
+    "no_album": {"album": {"enabled": False}},
+    "no_geo": {"geo": {"enabled": False}},
+    "vanilla_sds": {"sds": {"skeleton": False}},
+    "fixed_resolution": {"train": {"resolution": 64}},
+}
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__)
+    root = Path(__file__).resolve().parents[1]
+    ap.add_argument("--config", default=str(root / "config/config.yaml"))
+    ap.add_argument("--overrides", default=None, help="a YAML merged over the config (e.g. profile changes)")
+    ap.add_argument("--results", default=None, help="results folder (default: paths.results)")
+    ap.add_argument("--subject", default="demo")
+    ap.add_argument("--variants", nargs="+", default=["no_album"], choices=["body_init", *VARIANTS])
+    ap.add_argument("--size", type=int, default=512, help="evaluation view size")
+    args = ap.parse_args()
+    config = load_yaml(args.config)
+    if args.overrides:
+        config = deep_merge(config, load_yaml(args.overrides))
+    results = Path(args.results or root / settings.PathsConfig(**(config.get("paths") or {})).results)
+    body = build_body(settings.stage_config(config, "body", args.subject))
+    nerf = settings.stage_config(config, "nerf", args.subject)
+    base = settings.stage_dict(config, "boothavatar", args.subject)
+    album_dir = Path(str(settings.subject_config(config, args.subject).album).replace("{results}", str(results)))
+    gt_folder = gt_views_folder(album_dir if album_dir.is_absolute() else root / album_dir)
+    if gt_folder is None:
+        raise SystemExit(f"{album_dir}: no ../gt/views (not a synthetic album)")
+    cams = protocol_cameras(body, args.size, gt_folder)
+    gts = load_gt(gt_folder, args.size)
+    samples = results / "prep" / args.subject / "samples.json"
+    meta = json.loads(samples.read_text())
+    for name in args.variants:
+        t0 = time.time()
+        if name == "body_init":
+            field = init_field(nerf, body)
+            occ = OccupancyGrid(nerf.occupancy, field=field)
+            occ.update(field)
+            steps = 0
+        else:
+            from pfavatar.avatar.trainer import BoothAvatarConfig
+
+            cfg = from_dict(BoothAvatarConfig, deep_merge(base, VARIANTS[name]), prefix="boothavatar")
+            album = AlbumTerm.build(samples, results, body, cfg.album, cfg.train.seed) if cfg.album.enabled else None
+            guidance = None
+            if cfg.weights.sds != 0.0:
+                from pfavatar.diffusion.guidance import GuidanceModel
+
+                backend = settings.stage_config(config, "diffusion", args.subject)
+                if backend.tiny_cache and not Path(backend.tiny_cache).is_absolute():
+                    backend = from_dict(type(backend), {**settings.stage_dict(config, "diffusion", args.subject),
+                                                        "tiny_cache": str(results / backend.tiny_cache)}, "diffusion")
+                guidance = GuidanceModel.load(backend, results / "controlbooth" / args.subject if cfg.personalized else None,
+                                              pose_conditioning=cfg.sds.skeleton, root=root)
+            tr = BoothAvatar(cfg, nerf, body, guidance=guidance, album=album, class_word=meta["class_word"], token=meta["token"])
+            tr.train(Path(tempfile.mkdtemp()))
+            field, occ, steps = tr.field, tr.occupancy, tr.step
+        views = render_cameras(field, occ, cams, nerf)
+        m = evaluate_views([(v["rgb"], v["alpha"]) for v in views], gts)["mean"]
+        print(json.dumps({"variant": name, "steps": steps, "seconds": round(time.time() - t0, 1), "size": args.size,
+                          **{k: round(v, 4) for k, v in m.items()}}), flush=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,280 @@
+"""The BoothAvatar loop (paper eq. 5, plus the album term): L = w_sds L_3D-SDS + lambda_geo L_geo + w_photo L_album.
+
+Each step: sample a camera around the canonical body (part zoom-ins included), render the
+canonical NeRF at the scheduled resolution, upsample it for the UNet, and take an SDS step
+conditioned on the body's skeleton map from that camera and a view-dependent prompt; add L_geo
+on the hand and face part meshes; add the album's photometric + silhouette terms on fitted
+photo rays. Checkpoints (resumable), periodic validation renders and a loss history per term.
+Deterministic on CPU for a seed: every draw comes from the trainer's generators.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from pfavatar.avatar.album import AlbumConfig, AlbumTerm
+from pfavatar.avatar.geo import GeoConfig, GeoSampler, geo_loss
+from pfavatar.avatar.schedules import Schedulable, ScheduleConfig, int_at, value_at
+from pfavatar.avatar.sds import NoisePredictor, SDSConfig, sds_loss, timestep_range
+from pfavatar.avatar.state import has_state, load_state, save_state
+from pfavatar.body.camera import Camera
+from pfavatar.body.sampler import CameraSampler, CameraSamplerConfig
+from pfavatar.nerf.config import NerfConfig
+from pfavatar.nerf.field import AvatarField
+from pfavatar.nerf.fit import make_optimizer
+from pfavatar.nerf.occupancy import OccupancyGrid
+from pfavatar.nerf.render import background_color, render
+
+log = logging.getLogger(__name__)
+
+PART_PHRASES = {"body": "full body", "face": "close-up of the face", "left_hand": "close-up of the hand",
+                "right_hand": "close-up of the hand", "left_foot": "close-up of the feet", "right_foot": "close-up of the feet"}
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Optimization schedule of the canonical avatar."""
+
+    steps: int = 3000  # optimizer steps
+    seed: int = 0  # seed of every random draw (cameras, timesteps, noise, ray batches)
+    lr: Schedulable = 0.01  # Adam learning rate of hash grid and MLPs (schedulable)
+    resolution: Schedulable = ScheduleConfig("step", ((0.0, 64.0), (0.25, 128.0), (0.5, 256.0), (0.75, 512.0)))  # NeRF render side in pixels (schedulable; multi-resolution)
+    unet_resolution: int = 512  # renders are upsampled to this side for the VAE/UNet
+    checkpoint_every: int = 500  # steps between resumable checkpoints (0 = only at the end)
+    validate_every: int = 500  # steps between validation renders (0 = never)
+    validation_size: int = 128  # side of validation renders
+    log_every: int = 25  # steps between log lines
+
+
+@dataclass(frozen=True)
+class WeightsConfig:
+    """Loss weights, each schedulable over training."""
+
+    sds: Schedulable = 1.0  # weight of the 3D-SDS term
+    geo: Schedulable = 1.0  # multiplies geo.weight (lambda_geo)
+    album: Schedulable = 1.0  # weight of the album photometric + silhouette term
+
+
+@dataclass(frozen=True)
+class PromptConfig:
+    """View-dependent prompts for SDS."""
+
+    template: str = "a photo of {token} {class_word}, {view} view, {part}"  # {token} {class_word} {view} {part}
+    negative: str = ""  # the unconditional prompt of classifier-free guidance
+
+
+@dataclass(frozen=True)
+class BoothAvatarConfig:
+    """Stage 2: distil the canonical avatar."""
+
+    train: TrainConfig = field(default_factory=TrainConfig)
+    sds: SDSConfig = field(default_factory=SDSConfig)
+    geo: GeoConfig = field(default_factory=GeoConfig)
+    album: AlbumConfig = field(default_factory=AlbumConfig)
+    weights: WeightsConfig = field(default_factory=WeightsConfig)
+    camera: CameraSamplerConfig = field(default_factory=CameraSamplerConfig)
+    prompt: PromptConfig = field(default_factory=PromptConfig)
+    personalized: bool = True  # load ControlBooth's weights (false: the base model, for comparison)
+
+
+def init_field(nerf_cfg: NerfConfig, body) -> AvatarField:
+    """The body-only initialisation: the field's mesh prior from the canonical body (repaired far away)."""
+    from pfavatar.avatar.prior_repair import repair_far_prior
+
+    field = AvatarField(nerf_cfg.field)
+    field.init_from_mesh(body.vertices.numpy(), body.faces.numpy())
+    repair_far_prior(field, body.vertices.numpy(), body.faces.numpy())
+    return field
+
+
+class BoothAvatar:
+    """Owns the field, its optimizer and the loss terms; `train` runs (or resumes) the loop."""
+
+    def __init__(self, cfg: BoothAvatarConfig, nerf_cfg: NerfConfig, body, guidance=None, album: AlbumTerm | None = None,
+                 class_word: str = "person", token: str = "sks", predictor_factory: Callable | None = None):
+        self.cfg, self.nerf_cfg, self.body, self.guidance, self.album = cfg, nerf_cfg, body, guidance, album
+        self.class_word, self.token = class_word, token
+        torch.manual_seed(cfg.train.seed)
+        self.field = init_field(nerf_cfg, body)
+        self.occupancy = OccupancyGrid(nerf_cfg.occupancy, field=self.field)
+        self.occupancy.update(self.field, step=0)
+        self.optimizer = make_optimizer(self.field, 1.0, 1.0)  # rates set per step from the schedule
+        self.gen = torch.Generator().manual_seed(cfg.train.seed)
+        self.sampler = CameraSampler(body, cfg.camera)
+        self.geo = None
+        if cfg.geo.enabled:
+            parts = [tuple(t.numpy() for t in body.part_mesh(p)) for p in cfg.geo.parts]
+            self.geo = GeoSampler(parts, (body.vertices.numpy(), body.faces.numpy()), cfg.geo, cfg.train.seed)
+        self.history: list[dict] = []
+        self.skipped = 0
+        self.step = 0
+        self._prompt_cache: dict[str, torch.Tensor] = {}
+        self.predictor_factory = predictor_factory or self._guidance_predictor
+        self.has_predictor = guidance is not None or predictor_factory is not None
+        # pixel-space predictors (predictor_factory without guidance) need a noise schedule
+        self.alphas_cumprod = None if guidance is None else guidance.alphas_cumprod
+
+    # ---- SDS conditioning ----
+    def _embed(self, prompt: str) -> torch.Tensor:
+        if prompt not in self._prompt_cache:
+            self._prompt_cache[prompt] = self.guidance.encode_prompts([prompt])
+        return self._prompt_cache[prompt]
+
+    def prompt_for(self, view: str, part: str) -> str:
+        p = self.cfg.prompt
+        return p.template.format(token=self.token, class_word=self.class_word, view=view, part=PART_PHRASES.get(part, part))
+
+    def _guidance_predictor(self, sample, size: int, bg: torch.Tensor) -> NoisePredictor:
+        """The personalized UNet (+ ControlNet on the skeleton map unless vanilla SDS) for this camera."""
+        from pfavatar.body.skeleton import skeleton_map
+
+        g = self.guidance
+        cond = self._embed(self.prompt_for(sample.view, sample.part))
+        uncond = self._embed(self.cfg.prompt.negative)
+        control = None
+        if self.cfg.sds.skeleton:
+            sk, _ = skeleton_map(self.body, sample.camera.resized(size, size))
+            control = torch.from_numpy(sk).permute(2, 0, 1)[None].float() / 255.0
+
+        def predict(x_t, t, scale):
+            return g.predict_noise(x_t, t, cond, uncond, control=control, guidance_scale=scale)
+
+        return predict
+
+    def sds_term(self, step: int, total: int) -> tuple[torch.Tensor, dict]:
+        cfg = self.cfg
+        res = int_at(cfg.train.resolution, step, total)
+        sample = self.sampler.sample(self.gen, progress=step / max(1, total))
+        cam = sample.camera.resized(res, res)
+        bg = background_color(self.nerf_cfg.render.train_background, self.gen)
+        out = render(self.field, self.occupancy, cam, bg_color=bg, cfg=self.nerf_cfg.render, generator=self.gen)
+        img = out["rgb"].permute(2, 0, 1)[None]
+        size = cfg.train.unet_resolution
+        if res != size:
+            img = torch.nn.functional.interpolate(img, size=(size, size), mode="bilinear", align_corners=False)
+        predictor = self.predictor_factory(sample, size, bg)
+        if self.guidance is not None:
+            x = self.guidance.encode_images(img)
+            abar, T = self.guidance.alphas_cumprod, self.guidance.num_train_timesteps
+        else:  # pixel-space predictors (the oracle test)
+            x = img * 2 - 1
+            abar, T = self.alphas_cumprod, len(self.alphas_cumprod)
+        lo, hi = timestep_range(cfg.sds, step, total, T)
+        t = torch.randint(lo, hi + 1, (1,), generator=self.gen)
+        r = sds_loss(x, predictor, abar, t, value_at(cfg.sds.guidance_scale, step, total), cfg.sds.weighting,
+                     cfg.sds.grad_clip, cfg.sds.grad_clip_value, generator=self.gen)
+        self.skipped += int(r.skipped)
+        return r.loss, {"sds": float(r.loss.detach()), "sds_grad": r.grad_norm, "t": int(t), "res": res,
+                        "view": sample.view, "part": sample.part}
+
+    # ---- the loop ----
+    def train_step(self, step: int, total: int) -> dict:
+        cfg = self.cfg
+        lr = value_at(cfg.train.lr, step, total)
+        for group in self.optimizer.param_groups:
+            group["lr"] = lr
+        if step > 0 and step % self.nerf_cfg.occupancy.update_every == 0:
+            self.occupancy.update(self.field, step=step, generator=self.gen)
+        loss = torch.zeros(())
+        row: dict = {"step": step, "lr": lr}
+        w_sds = value_at(cfg.weights.sds, step, total)
+        if w_sds > 0 and self.has_predictor:
+            l_sds, info = self.sds_term(step, total)
+            loss = loss + w_sds * l_sds
+            row.update(info)
+        if self.geo is not None:
+            w_geo = cfg.geo.weight * value_at(cfg.weights.geo, step, total)
+            on, off = self.geo.batch(self.gen)
+            l_geo = geo_loss(self.field.density(on), self.field.density(off), cfg.geo)
+            loss = loss + w_geo * l_geo
+            row["geo"] = float(l_geo.detach())
+        w_album = value_at(cfg.weights.album, step, total)
+        if self.album is not None and len(self.album) and w_album > 0:
+            terms = self.album.loss(self.field, self.gen)
+            loss = loss + w_album * (terms["photo"] + cfg.album.silhouette_weight * terms["silhouette"])
+            row.update({k: float(v.detach()) for k, v in terms.items()})
+        self.optimizer.zero_grad(set_to_none=True)
+        if loss.requires_grad:
+            loss.backward()
+            if all(p.grad is None or torch.isfinite(p.grad).all() for p in self.field.parameters()):
+                self.optimizer.step()
+            else:
+                self.skipped += 1
+        row["loss"] = float(loss.detach())
+        return row
+
+    def _save(self, folder: Path) -> None:
+        save_state(folder, self.step, {"field": self.field, "occupancy": self.occupancy}, self.optimizer,
+                   {"gen": self.gen}, {"history": self.history, "skipped": self.skipped})
+
+    def train(self, work: Path, validate: Callable[[int], None] | None = None, stop_after: int | None = None) -> list[dict]:
+        """Run to `train.steps` (resuming from `work/state` when present). `stop_after` ends early (tests)."""
+        cfg = self.cfg.train
+        state = Path(work) / "state"
+        if has_state(state):
+            self.step, extra = load_state(state, {"field": self.field, "occupancy": self.occupancy}, self.optimizer, {"gen": self.gen})
+            self.history, self.skipped = extra["history"], extra["skipped"]
+            log.info("resumed at step %d from %s", self.step, state)
+        t0 = time.time()
+        bar = tqdm(total=cfg.steps, initial=self.step, desc="boothavatar", mininterval=2.0)
+        while self.step < cfg.steps:
+            row = self.train_step(self.step, cfg.steps)
+            self.history.append(row)
+            self.step += 1
+            bar.update(1)
+            if self.step % cfg.log_every == 0 or self.step == cfg.steps:
+                log.info("step %d/%d %s", self.step, cfg.steps,
+                         " ".join(f"{k} {v:.4g}" for k, v in row.items() if isinstance(v, float)))
+            if validate is not None and cfg.validate_every and self.step % cfg.validate_every == 0:
+                validate(self.step)
+            if (cfg.checkpoint_every and self.step % cfg.checkpoint_every == 0) or self.step == cfg.steps:
+                self._save(state)
+            if stop_after is not None and self.step >= stop_after:
+                break
+        bar.close()
+        log.info("trained %d steps in %.1f s (%d non-finite steps skipped)", self.step, time.time() - t0, self.skipped)
+        return self.history
+
+
+@torch.no_grad()
+def render_cameras(field, occupancy, cameras: list[Camera], nerf_cfg: NerfConfig, bg=(1.0, 1.0, 1.0)) -> list[dict]:
+    """Straight (not premultiplied) RGB and alpha per camera, as numpy."""
+    views = []
+    for cam in cameras:
+        out = render(field, occupancy, cam, bg_color=torch.zeros(3), cfg=nerf_cfg.render)
+        a = out["opacity"].clamp(0, 1)
+        rgb = (out["rgb"] / a[..., None].clamp(min=1e-4)).clamp(0, 1)
+        views.append({"rgb": rgb.numpy(), "alpha": a.numpy(),
+                      "composite": (out["rgb"] + (1 - a[..., None]) * torch.tensor(bg)).clamp(0, 1).numpy()})
+    return views
+
+
+def loss_curves_png(history: list[dict], path: Path) -> None:
+    """One panel per loss term (moving average over the raw values)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    keys = [k for k in ("loss", "sds", "geo", "photo", "silhouette", "sds_grad") if any(k in r for r in history)]
+    fig, axes = plt.subplots(1, len(keys), figsize=(3.2 * len(keys), 2.6), squeeze=False)
+    for ax, k in zip(axes[0], keys):
+        steps = np.array([r["step"] for r in history if k in r and np.isfinite(r[k])])
+        vals = np.array([r[k] for r in history if k in r and np.isfinite(r[k])])
+        ax.plot(steps, vals, lw=0.5, alpha=0.4)
+        if len(vals) > 10:
+            w = max(2, len(vals) // 30)
+            ax.plot(steps[w - 1 :], np.convolve(vals, np.ones(w) / w, mode="valid"), lw=1.2)
+        ax.set_title(k)
+        ax.set_yscale("log" if (vals > 0).all() and len(vals) else "linear")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)

@@ -1,0 +1,101 @@
+"""Rule `boothavatar`: distil the canonical avatar -> boothavatar/<subject>/.
+
+Writes avatar.safetensors + avatar.json (the NeRF and its occupancy grid, loadable with
+`pfavatar.nerf.checkpoint.load_field`), history.json (loss per term per step),
+loss_curves.png, album_report.json (per-photo fit error, used or why not), validation/
+(periodic renders) and manifest.json. Resumable state lives in --work (kept across a killed run).
+"""
+
+import json
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+
+from pfavatar.avatar.album import AlbumTerm
+from pfavatar.avatar.trainer import BoothAvatar, BoothAvatarConfig, loss_curves_png, render_cameras
+from pfavatar.body.camera import Camera
+from pfavatar.body.config import BodyConfig, build_body
+from pfavatar.config import from_dict
+from pfavatar.entry import common
+from pfavatar.io.atomic import atomic_dir, write_json
+from pfavatar.nerf.checkpoint import save_field
+from pfavatar.nerf.config import NerfConfig
+
+
+def _save_png(path: Path, rgb: np.ndarray) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    cv2.imwrite(str(path), cv2.cvtColor((np.clip(rgb, 0, 1) * 255 + 0.5).astype(np.uint8), cv2.COLOR_RGB2BGR))
+
+
+def validation_cameras(body, size: int) -> list[Camera]:
+    top = float(body.vertices[:, 1].max())
+    return [Camera.orbit(az, 5.0, 3.0, 40.0, size, size, target=(0.0, 0.5 * top, 0.0)) for az in (0, 90, 180, 270)]
+
+
+def main(argv=None):
+    p = common.parser(__doc__)
+    p.add_argument("--nerf", required=True, help="resolved `nerf` config as JSON")
+    p.add_argument("--body", required=True, help="resolved `body` config as JSON")
+    p.add_argument("--backend", required=True, help="resolved `diffusion` config as JSON")
+    p.add_argument("--samples", required=True, help="prep/<subject>/samples.json")
+    p.add_argument("--controlbooth", required=True, help="controlbooth/<subject> (personalized weights)")
+    p.add_argument("--data-root", default=".", help="folder the samples.json paths are relative to (results/)")
+    p.add_argument("--root", default=None, help="repository root (relative model paths)")
+    p.add_argument("--work", required=True, help="resumable state folder, kept across runs")
+    p.add_argument("--threads", type=int, default=0, help="torch CPU threads (0 = torch's default)")
+    p.add_argument("--out", required=True)
+    args = p.parse_args(argv)
+    common.setup_logging(args.log)
+    if args.threads > 0:
+        torch.set_num_threads(args.threads)
+    cfg = common.parse_params(BoothAvatarConfig, args.params, "boothavatar")
+    nerf_cfg = from_dict(NerfConfig, json.loads(args.nerf), prefix="nerf")
+    body_cfg = from_dict(BodyConfig, json.loads(args.body), prefix="body")
+    started = time.time()
+    meta = json.loads(Path(args.samples).read_text())
+    body = build_body(body_cfg)
+
+    album = None
+    if cfg.album.enabled:
+        album = AlbumTerm.build(Path(args.samples), Path(args.data_root), body, cfg.album, cfg.train.seed)
+        common.log.info("album term: %d of %d photos usable, %d rays", len(album.entries), len(album.report), len(album))
+    guidance = None
+    if cfg.weights.sds != 0.0:
+        from pfavatar.diffusion.backends import DiffusionConfig
+        from pfavatar.diffusion.guidance import GuidanceModel
+
+        backend = from_dict(DiffusionConfig, json.loads(args.backend), prefix="diffusion")
+        guidance = GuidanceModel.load(backend, args.controlbooth if cfg.personalized else None,
+                                      pose_conditioning=cfg.sds.skeleton, root=Path(args.root) if args.root else None)
+    trainer = BoothAvatar(cfg, nerf_cfg, body, guidance=guidance, album=album, class_word=meta["class_word"], token=meta["token"])
+    val_dir = Path(args.work) / "validation"
+    cams = validation_cameras(body, cfg.train.validation_size)
+
+    def validate(step: int) -> None:
+        views = render_cameras(trainer.field, trainer.occupancy, cams, nerf_cfg)
+        _save_png(val_dir / f"step_{step:06d}.png", np.concatenate([v["composite"] for v in views], axis=1))
+
+    history = trainer.train(Path(args.work), validate=validate)
+    with atomic_dir(args.out) as tmp:
+        save_field(tmp / "avatar.safetensors", trainer.field, trainer.occupancy,
+                   extra={"subject": meta["subject"], "steps": trainer.step, "body": body.to_json()})
+        write_json(tmp / "history.json", history)
+        loss_curves_png(history, tmp / "loss_curves.png")
+        write_json(tmp / "album_report.json", album.report if album is not None else [])
+        if val_dir.is_dir():
+            (tmp / "validation").mkdir()
+            for f in sorted(val_dir.glob("*.png")):
+                (tmp / "validation" / f.name).write_bytes(f.read_bytes())
+        write_json(tmp / "manifest.json", common.manifest(
+            "boothavatar", cfg, cfg.train.seed, started, nerf=json.loads(args.nerf), body=json.loads(args.body),
+            steps=trainer.step, skipped_steps=trainer.skipped, sds=guidance is not None,
+            album_photos_used=len(album.entries) if album is not None else 0,
+            final={k: v for k, v in history[-1].items() if isinstance(v, float)} if history else {},
+        ))
+
+
+if __name__ == "__main__":
+    common.run(main)

@@ -1,0 +1,107 @@
+"""Rule `render`: the finished avatar -> avatar/<subject>/.
+
+avatar.safetensors + avatar.json (the canonical NeRF), views/rgb_{000,090,180,270}.png and
+mask_*.png (512 px, GT protocol), turntable.mp4, avatar.glb, evaluation.json (PSNR/SSIM/mask IoU
+against the GT views of a synthetic album, and of the body-only initialisation), summary.png,
+manifest.json.
+"""
+
+import json
+import shutil
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from pfavatar.avatar.outputs import (
+    RenderOutputsConfig, gt_views_folder, load_gt, protocol_cameras, read_rgb, summary_page, write_mask, write_rgb,
+)
+from pfavatar.avatar.trainer import init_field, render_cameras
+from pfavatar.body.config import BodyConfig, build_body
+from pfavatar.config import from_dict
+from pfavatar.entry import common
+from pfavatar.evaluate.metrics import evaluate_views
+from pfavatar.io.atomic import atomic_dir, write_json
+from pfavatar.nerf.checkpoint import load_field
+from pfavatar.nerf.config import NerfConfig
+from pfavatar.nerf.export import extract_mesh, write_glb, write_turntable
+from pfavatar.nerf.occupancy import OccupancyGrid
+
+
+def main(argv=None):
+    p = common.parser(__doc__)
+    p.add_argument("--nerf", required=True, help="resolved `nerf` config as JSON")
+    p.add_argument("--body", required=True, help="resolved `body` config as JSON")
+    p.add_argument("--avatar", required=True, help="boothavatar/<subject>")
+    p.add_argument("--prep", required=True, help="prep/<subject>")
+    p.add_argument("--controlbooth", default="", help="controlbooth/<subject> (its samples.png goes in the summary)")
+    p.add_argument("--album", required=True, help="the album folder (a synthetic album has ../gt/views)")
+    p.add_argument("--threads", type=int, default=0)
+    p.add_argument("--out", required=True)
+    args = p.parse_args(argv)
+    common.setup_logging(args.log)
+    if args.threads > 0:
+        torch.set_num_threads(args.threads)
+    cfg = common.parse_params(RenderOutputsConfig, args.params, "render")
+    nerf_cfg = from_dict(NerfConfig, json.loads(args.nerf), prefix="nerf")
+    started = time.time()
+    src = Path(args.avatar)
+    field, occupancy = load_field(src / "avatar.safetensors")
+    body = build_body(from_dict(BodyConfig, json.loads(args.body), prefix="body"))
+    gt_folder = gt_views_folder(Path(args.album)) if cfg.evaluate else None
+    cams = protocol_cameras(body, cfg.view_size, gt_folder)
+    with torch.no_grad():
+        views = render_cameras(field, occupancy, cams, nerf_cfg)
+    evaluation = None
+    with atomic_dir(args.out) as tmp:
+        for name in ("avatar.safetensors", "avatar.json", "loss_curves.png", "album_report.json", "history.json"):
+            shutil.copy2(src / name, tmp / name)
+        (tmp / "views").mkdir()
+        for yaw, v in zip((0, 90, 180, 270), views):
+            write_rgb(tmp / "views" / f"rgb_{yaw:03d}.png", v["composite"])
+            write_mask(tmp / "views" / f"mask_{yaw:03d}.png", v["alpha"])
+        write_json(tmp / "views" / "cameras.json", {f"{y:03d}": c.to_json() for y, c in zip((0, 90, 180, 270), cams)})
+        if gt_folder is not None:
+            gts = load_gt(gt_folder, cfg.view_size)
+            evaluation = {"avatar": evaluate_views([(v["rgb"], v["alpha"]) for v in views], gts, cfg.metrics)}
+            if cfg.evaluate_body_init:
+                init = init_field(nerf_cfg, body)
+                init_occ = OccupancyGrid(occupancy.cfg, field=init)
+                init_occ.update(init)
+                with torch.no_grad():
+                    iv = render_cameras(init, init_occ, cams, nerf_cfg)
+                evaluation["body_init"] = evaluate_views([(v["rgb"], v["alpha"]) for v in iv], gts, cfg.metrics)
+            evaluation["gt"] = str(gt_folder)
+            write_json(tmp / "evaluation.json", evaluation)
+            common.log.info("evaluation: %s", {k: v["mean"] for k, v in evaluation.items() if isinstance(v, dict)})
+        if cfg.turntable:
+            write_turntable(tmp / "turntable.mp4", field, occupancy, nerf_cfg.export, nerf_cfg.render)
+        if cfg.mesh:
+            v, f, c = extract_mesh(field, nerf_cfg.export.mesh_resolution, nerf_cfg.export.mesh_density_level)
+            write_glb(tmp / "avatar.glb", v, f, c)
+        # the one-page summary
+        samples = json.loads((Path(args.prep) / "samples.json").read_text())
+        root = Path(args.prep).parent.parent
+        album = [read_rgb(root / s["image"]) for s in samples["samples"] if s.get("kind") == "photo"][:8]
+        grid = Path(args.controlbooth) / "samples.png" if args.controlbooth else None
+        lines = [f"subject {samples['subject']}  steps {json.loads((src / 'manifest.json').read_text()).get('steps')}"]
+        report = json.loads((src / "album_report.json").read_text())
+        if report:
+            used = [r for r in report if r.get("used")]
+            lines.append(f"album photos used by the photometric term: {len(used)}/{len(report)}; mean fit error "
+                         f"{np.mean([r['fit_error'] for r in used]) if used else float('nan'):.3f} of the person's height")
+        if evaluation is not None:
+            for k in ("avatar", "body_init"):
+                if k in evaluation:
+                    m = evaluation[k]["mean"]
+                    lines.append(f"{k}: PSNR {m['psnr']:.2f} dB  SSIM {m['ssim']:.3f}  mask IoU {m['mask_iou']:.3f}")
+        summary_page(tmp / "summary.png", album, read_rgb(grid) if grid is not None and grid.is_file() else None,
+                     [v["composite"] for v in views], [g[0] for g in gts] if evaluation else None,
+                     read_rgb(src / "loss_curves.png"), lines)
+        write_json(tmp / "manifest.json", common.manifest("render", cfg, None, started, nerf=json.loads(args.nerf),
+                                                          evaluation=evaluation["avatar"]["mean"] if evaluation else None))
+
+
+if __name__ == "__main__":
+    common.run(main)
