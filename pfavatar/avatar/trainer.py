@@ -86,12 +86,9 @@ class BoothAvatarConfig:
 
 
 def init_field(nerf_cfg: NerfConfig, body) -> AvatarField:
-    """The body-only initialisation: the field's mesh prior from the canonical body (repaired far away)."""
-    from pfavatar.avatar.prior_repair import repair_far_prior
-
+    """The body-only initialisation: the field's mesh prior from the canonical body."""
     field = AvatarField(nerf_cfg.field)
     field.init_from_mesh(body.vertices.numpy(), body.faces.numpy())
-    repair_far_prior(field, body.vertices.numpy(), body.faces.numpy())
     return field
 
 

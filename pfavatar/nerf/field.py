@@ -69,9 +69,11 @@ def mesh_signed_distance(vertices, faces, points: np.ndarray, spacing: float, ne
     """Approximate signed distance (negative inside) from `points` (N, 3) to a triangle mesh.
 
     Distance to a dense surface sampling (spacing ~ `spacing`) for points within `near` of the
-    surface, to a coarse sampling for the rest (their prior is saturated anyway); the sign comes
-    from the nearest sample's face normal (pseudo-normal test). Needs no rtree/embree, tolerates
-    small holes, and is accurate to about the sampling spacing, which the smooth shell absorbs.
+    surface, to a coarse sampling for the rest (their prior is saturated anyway). Near the surface
+    the sign comes from the nearest sample's face normal (pseudo-normal test); far from it that
+    normal is unreliable (between fingers, under the arms), so a filled voxelization with a pitch
+    well below `near` decides. Needs no rtree/embree and is accurate to about the sampling
+    spacing, which the smooth shell absorbs.
     """
     import trimesh
     from scipy.spatial import cKDTree
@@ -84,8 +86,11 @@ def mesh_signed_distance(vertices, faces, points: np.ndarray, spacing: float, ne
         dist, nearest = cKDTree(samples).query(points[todo], workers=-1, distance_upper_bound=bound)
         found = np.isfinite(dist)
         idx, nn_ = todo[found], nearest[found]
-        side = np.einsum("ij,ij->i", points[idx] - samples[nn_], mesh.face_normals[face_idx[nn_]])
-        out[idx] = np.where(side < 0, -dist[found], dist[found])
+        if np.isfinite(bound):
+            inside = np.einsum("ij,ij->i", points[idx] - samples[nn_], mesh.face_normals[face_idx[nn_]]) < 0
+        else:
+            inside = mesh.voxelized(pitch=near / 3).fill().is_filled(points[idx])
+        out[idx] = np.where(inside, -dist[found], dist[found])
         todo = todo[~found]
     return out
 
