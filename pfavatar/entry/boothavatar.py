@@ -12,7 +12,6 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-import torch
 
 from pfavatar.avatar.album import AlbumTerm
 from pfavatar.avatar.trainer import BoothAvatar, BoothAvatarConfig, loss_curves_png, render_cameras
@@ -36,7 +35,7 @@ def validation_cameras(body, size: int) -> list[Camera]:
 
 
 def main(argv=None):
-    p = common.parser(__doc__)
+    p = common.parser(__doc__, threads=0)
     p.add_argument("--nerf", required=True, help="resolved `nerf` config as JSON")
     p.add_argument("--body", required=True, help="resolved `body` config as JSON")
     p.add_argument("--backend", required=True, help="resolved `diffusion` config as JSON")
@@ -45,12 +44,9 @@ def main(argv=None):
     p.add_argument("--data-root", default=".", help="folder the samples.json paths are relative to (results/)")
     p.add_argument("--root", default=None, help="repository root (relative model paths)")
     p.add_argument("--work", required=True, help="resumable state folder, kept across runs")
-    p.add_argument("--threads", type=int, default=0, help="torch CPU threads (0 = torch's default)")
     p.add_argument("--out", required=True)
     args = p.parse_args(argv)
-    common.setup_logging(args.log)
-    if args.threads > 0:
-        torch.set_num_threads(args.threads)
+    common.start(args)
     cfg = common.parse_params(BoothAvatarConfig, args.params, "boothavatar")
     nerf_cfg = from_dict(NerfConfig, json.loads(args.nerf), prefix="nerf")
     body_cfg = from_dict(BodyConfig, json.loads(args.body), prefix="body")

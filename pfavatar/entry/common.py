@@ -23,11 +23,24 @@ from pfavatar.errors import PfavatarError
 log = logging.getLogger("pfavatar")
 
 
-def parser(description: str) -> argparse.ArgumentParser:
+def parser(description: str, threads: int | None = None) -> argparse.ArgumentParser:
+    """The common arguments; `threads` (a default) adds --threads for torch stages."""
     p = argparse.ArgumentParser(description=description)
     p.add_argument("--params", default="{}", help="resolved stage config as JSON")
     p.add_argument("--log", default=None, help="log file")
+    if threads is not None:
+        p.add_argument("--threads", type=int, default=threads, help="torch CPU threads (0 = torch's default)")
     return p
+
+
+def start(args: argparse.Namespace) -> None:
+    """Log to the rule's log file; pin torch's CPU threads when asked (the rules pass their
+    `threads:`: on a loaded 2-core machine two torch threads ran 10-20x slower than one)."""
+    setup_logging(args.log)
+    if getattr(args, "threads", 0):
+        import torch
+
+        torch.set_num_threads(args.threads)
 
 
 def setup_logging(path: str | None) -> None:

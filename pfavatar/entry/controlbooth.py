@@ -9,7 +9,6 @@ import json
 import time
 from pathlib import Path
 
-import torch
 
 from pfavatar.config import from_dict
 from pfavatar.diffusion.backends import DiffusionConfig
@@ -23,7 +22,7 @@ from pfavatar.io.atomic import atomic_dir, write_json
 
 
 def main(argv=None):
-    p = common.parser(__doc__)
+    p = common.parser(__doc__, threads=0)
     p.add_argument("--backend", required=True, help="resolved `diffusion` config as JSON")
     p.add_argument("--samples", required=True, help="prep/<subject>/samples.json")
     p.add_argument("--body", default="{}", help="resolved `body` config as JSON (sample-grid skeletons)")
@@ -31,12 +30,9 @@ def main(argv=None):
     p.add_argument("--data-root", default=".", help="folder the samples.json paths are relative to (results/)")
     p.add_argument("--root", default=None, help="repository root (relative model paths)")
     p.add_argument("--work", required=True, help="checkpoint folder, kept across runs")
-    p.add_argument("--threads", type=int, default=0, help="torch CPU threads (0 = torch's default)")
     p.add_argument("--out", required=True)
     args = p.parse_args(argv)
-    common.setup_logging(args.log)
-    if args.threads > 0:
-        torch.set_num_threads(args.threads)
+    common.start(args)
     cfg = common.parse_params(ControlBoothConfig, args.params, "controlbooth")
     backend = from_dict(DiffusionConfig, json.loads(args.backend), prefix="diffusion")
     root = Path(args.root) if args.root else None

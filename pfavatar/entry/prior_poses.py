@@ -11,19 +11,15 @@ from pfavatar.io.atomic import atomic_dir, write_json
 
 
 def main(argv=None):
-    p = common.parser(__doc__)
+    p = common.parser(__doc__, threads=1)
     p.add_argument("--n", type=int, required=True, help="number of skeleton maps")
     p.add_argument("--size", type=int, required=True, help="square image size in pixels")
     p.add_argument("--seed", type=int, required=True)
     p.add_argument("--out", required=True)
-    p.add_argument("--threads", type=int, default=1)
     args = p.parse_args(argv)
-    common.setup_logging(args.log)
+    common.start(args)
     if args.n < 1 or not 64 <= args.size <= 2048:
         raise InputError(f"prior_poses: need n >= 1 and 64 <= size <= 2048, got n={args.n} size={args.size}")
-    import torch
-
-    torch.set_num_threads(max(1, args.threads))
     cfg = common.parse_params(BodyConfig, args.params, "body")
     started = time.time()
     body = build_body(cfg)

@@ -8,7 +8,6 @@ import json
 import time
 from pathlib import Path
 
-import torch
 
 from pfavatar.config import from_dict
 from pfavatar.diffusion.backends import DiffusionConfig
@@ -31,18 +30,15 @@ def _poses_provenance(folder: Path) -> dict:
 
 
 def main(argv=None):
-    p = common.parser(__doc__)
+    p = common.parser(__doc__, threads=0)
     p.add_argument("--backend", required=True, help="resolved `diffusion` config as JSON")
     p.add_argument("--class-word", required=True)
     p.add_argument("--pose-conditioning", choices=("true", "false"), default="true")
     p.add_argument("--poses", default=None, help="skeleton-map folder (default: priors.poses unless it is `body`)")
     p.add_argument("--root", default=None, help="repository root (relative model paths)")
-    p.add_argument("--threads", type=int, default=0, help="torch CPU threads (0 = torch's default)")
     p.add_argument("--out", required=True)
     args = p.parse_args(argv)
-    common.setup_logging(args.log)
-    if args.threads > 0:
-        torch.set_num_threads(args.threads)
+    common.start(args)
     cfg = common.parse_params(PriorsConfig, args.params, "priors")
     backend = from_dict(DiffusionConfig, json.loads(args.backend), prefix="diffusion")
     pose = args.pose_conditioning == "true"

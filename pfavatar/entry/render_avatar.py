@@ -30,19 +30,16 @@ from pfavatar.nerf.occupancy import OccupancyGrid
 
 
 def main(argv=None):
-    p = common.parser(__doc__)
+    p = common.parser(__doc__, threads=0)
     p.add_argument("--nerf", required=True, help="resolved `nerf` config as JSON")
     p.add_argument("--body", required=True, help="resolved `body` config as JSON")
     p.add_argument("--avatar", required=True, help="boothavatar/<subject>")
     p.add_argument("--prep", required=True, help="prep/<subject>")
     p.add_argument("--controlbooth", default="", help="controlbooth/<subject> (its samples.png goes in the summary)")
     p.add_argument("--album", required=True, help="the album folder (a synthetic album has ../gt/views)")
-    p.add_argument("--threads", type=int, default=0)
     p.add_argument("--out", required=True)
     args = p.parse_args(argv)
-    common.setup_logging(args.log)
-    if args.threads > 0:
-        torch.set_num_threads(args.threads)
+    common.start(args)
     cfg = common.parse_params(RenderOutputsConfig, args.params, "render")
     nerf_cfg = from_dict(NerfConfig, json.loads(args.nerf), prefix="nerf")
     started = time.time()

@@ -11,16 +11,12 @@ from pfavatar.synth.config import SynthConfig
 
 
 def main(argv=None):
-    p = common.parser(__doc__)
+    p = common.parser(__doc__, threads=1)
     p.add_argument("--name", required=True, help="album name (a safe identifier)")
     p.add_argument("--out", required=True)
-    p.add_argument("--threads", type=int, default=1)
     args = p.parse_args(argv)
-    common.setup_logging(args.log)
+    common.start(args)
     check_subject_name(args.name)
-    import torch
-
-    torch.set_num_threads(max(1, args.threads))
     cfg = common.parse_params(SynthConfig, args.params, "synth")
     started = time.time()
     with atomic_dir(args.out) as tmp:
