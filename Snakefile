@@ -3,6 +3,7 @@
 #   data/synth/<name>       a synthetic OOTD album with 3D ground truth
 #   controlbooth/<subject>  the personalized diffusion model (stage 1)
 #   avatar/<subject>        the finished avatar (stage 2 and renders)
+#   bench/<set>             one table of a benchmark set (config bench.sets): scores, fit accuracy, stage times
 # Run from the repository root: snakemake --cores 2 avatar/demo
 
 configfile: "config/config.yaml"
@@ -16,3 +17,4 @@ include: "workflow/rules/preprocess.smk"
 include: "workflow/rules/controlbooth.smk"
 include: "workflow/rules/nerf.smk"
 include: "workflow/rules/avatar.smk"
+include: "workflow/rules/bench.smk"

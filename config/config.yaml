@@ -9,9 +9,40 @@ subjects:
     attributes: []                  # extra caption words, e.g. ["red jacket", "long black hair"]
     profile: demo                   # a profile below: small, fast settings
     overrides: {}                   # per-stage overrides for this subject, e.g. {pose: {min_visibility: 0.6}}
+  # The synth5 benchmark set: five synthetic subjects that differ in gender, age, weight, height,
+  # outfit pattern, framing mix and occluders (everything else is drawn from the album name).
+  synth5_a:                         # young, slim, short woman; striped outfit; full-body photos, no occluders
+    album: "{results}/data/synth/synth5_a/images"
+    class_word: woman
+    profile: demo
+    overrides: {synth: {gender: 1.0, shape: {age: 0.7, weight: 0.3, height: 0.3}, pattern: stripes, framing: [0.8, 0.2, 0.0, 0.0], occluder_probability: 0.0}}
+  synth5_b:                         # old, heavy, tall man; checked outfit; the default framing mix and occluders
+    album: "{results}/data/synth/synth5_b/images"
+    class_word: man
+    profile: demo
+    overrides: {synth: {gender: 0.0, shape: {age: 0.95, weight: 0.8, height: 0.75}, pattern: checks, framing: [0.45, 0.2, 0.2, 0.15], occluder_probability: 0.3}}
+  synth5_c:                         # middle-aged, average-weight, tall woman; dotted outfit; mostly partial framings, many occluders
+    album: "{results}/data/synth/synth5_c/images"
+    class_word: woman
+    profile: demo
+    overrides: {synth: {gender: 0.85, shape: {age: 0.85, weight: 0.55, height: 0.8}, pattern: dots, framing: [0.25, 0.25, 0.3, 0.2], occluder_probability: 0.5}}
+  synth5_d:                         # young, slim, average-height man; plain outfit; full body and knees up, most photos occluded
+    album: "{results}/data/synth/synth5_d/images"
+    class_word: man
+    profile: demo
+    overrides: {synth: {gender: 0.15, shape: {age: 0.67, weight: 0.25, height: 0.5}, pattern: solid, framing: [0.6, 0.3, 0.1, 0.0], occluder_probability: 0.6}}
+  synth5_e:                         # adult, heavier, short woman; striped outfit; many face close-ups, few occluders
+    album: "{results}/data/synth/synth5_e/images"
+    class_word: woman
+    profile: demo
+    overrides: {synth: {gender: 0.7, shape: {age: 0.75, weight: 0.7, height: 0.2}, pattern: stripes, framing: [0.3, 0.2, 0.2, 0.3], occluder_probability: 0.15}}
 
 paths:
   results: results                # where every output goes (relative to the repository root, or absolute)
+
+bench:                            # benchmark sets: snakemake --cores 2 bench/<set> -> bench/<set>/table.md + table.csv
+  sets:                           # set name -> its subjects (each under subjects:); one table row per subject, plus their mean
+    synth5: [synth5_a, synth5_b, synth5_c, synth5_d, synth5_e]
 
 profiles:
   demo:                             # small, fast settings: the whole demo runs in minutes on a laptop CPU
@@ -19,12 +50,12 @@ profiles:
     diffusion: {base_model: tiny, controlnet: tiny}
     priors: {num_images: 16, resolution: 64, steps: 10}
     nerf:
-      field: {hash_grid: {n_levels: 12, log2_table_size: 15, max_resolution: 512}, hidden_dim: 32, mesh_prior: {shell_width: 0.008}}
+      field: {hash_grid: {n_levels: 12, log2_table_size: 15, max_resolution: 512}, hidden_dim: 32, mesh_prior: {shell_width: 0.003, grid_resolution: 128}}
       export: {turntable_frames: 24, turntable_size: 256, mesh_resolution: 128}
     boothavatar:
       train: {steps: 250, resolution: {kind: step, points: [[0.0, 32], [0.5, 64]]}, unet_resolution: 64, checkpoint_every: 125, validate_every: 125, validation_size: 96, log_every: 10}
       weights: {sds: 0.01}
-      album: {rays_per_step: 512, fit: {global_iters: 40, pose_iters: 100}}
+      album: {rays_per_step: 512, fit: {global_iters: 40, pose_iters: 100, refine_iters: 80}}
       geo: {num_points: 8000, batch: 1024}
     controlbooth: {max_steps: 100, resolution: 64, learning_rate: 1.0e-3, text_encoder_lr: 1.0e-3, sample_steps: 10, checkpoint_every: 50}
 
@@ -101,6 +132,8 @@ synth:                         # synthetic OOTD albums -> data/synth/<name>/ (a 
   pose_scale: 0.5              # fraction of the joint limits used by random standing poses
   gender: -1.0                 # -1 = random; else Anny gender (0 male .. 1 female)
   class_word: ""               # "" = woman/man from the gender (recorded in gt/subject.json)
+  shape: {}                    # fixed Anny phenotypes age/muscle/weight/height/proportions in [0,1] (age 0.67 young adult .. 1 old); missing = random
+  pattern: ""                  # pattern of the top and bottom: solid | stripes | checks | dots; "" = random
 
 # ---- ControlBooth (issue 4) ----
 diffusion:                  # the diffusion backend shared by priors, controlbooth and BoothAvatar's SDS
@@ -238,26 +271,44 @@ boothavatar:                # stage 2: distil the canonical NeRF avatar -> booth
     batch: 4096             # points per step, per kind
   album:                    # the album's own pixels (beyond the paper; TeCH does it for one image)
     enabled: true           # photometric + silhouette loss on fitted photos (false = ablation)
-    fit:                    # per-photo body pose + camera fit to the OpenPose keypoints
-      fov_deg: 50.0         # assumed vertical field of view of the photos
-      yaw_starts: 4         # facing directions tried per photo
+    fit:                    # the album body fit (rule bodyfit -> bodyfit/<subject>/): one shape, per-photo pose + camera, on keypoints and masks
+      source: fitted        # fitted | ground_truth (a synthetic album's true poses, cameras and shape: the oracle; refused for real albums)
+      fov_deg: 50.0         # vertical field of view assumed for the photos (degrees)
+      yaw_starts: 4         # facing hypotheses tried per photo
       global_iters: 60      # Adam iterations on the camera only
-      pose_iters: 150       # then on camera + body pose
+      pose_iters: 150       # then on camera + body pose (keypoints)
+      refine_iters: 120     # per refinement round: camera + pose (+ shape) on keypoints and silhouettes
+      refine_rounds: 2      # refinement rounds (the linearised shape model is rebuilt between rounds; 0 = keypoints only)
+      fit_shape: true       # fit the shared body shape (false: keep body.shape over the typical adult of the class word)
       lr: 0.03              # Adam learning rate (cosine-decayed)
+      shape_lr: 0.002       # Adam learning rate of the shape, in metres of mean vertex motion per step
       pose_prior: 0.02      # weight of the pose prior towards the canonical pose
+      shape_prior: 0.02     # weight of the squared distance of the shape from its starting value
+      silhouette_weight: 1.0  # weight of the silhouette chamfer relative to the keypoint term
+      silhouette_vertices: 2500  # body vertices projected for the silhouette term
+      contour_points: 300   # mask contour pixels per photo in the silhouette term
+      mask_resolution: 256  # longer side at which masks are compared (px)
       robust_scale: 0.3     # Geman-McClure scale of keypoint residuals (x the person's 2D size)
+      silhouette_scale: 0.05  # Geman-McClure scale of silhouette distances (x the person's 2D size)
       min_confidence: 0.3   # keypoints below this confidence are ignored
       min_keypoints: 6      # photos with fewer usable keypoints are not used
       max_error: 0.05       # photos whose mean keypoint error exceeds this fraction of the person's height are dropped
-    resolution: 128         # photos are used at this longer side (px)
-    samples_per_ray: 48     # samples per photo ray, over the stretch where it passes near the posed body
+      min_silhouette_iou: 0.6  # photos whose fitted body overlaps the person mask less than this are dropped
+      shape_step: 0.05      # finite-difference step of the shape linearisation
+      seed: 0               # seed of the vertex and contour subsets of the silhouette term
+    resolution: 0           # photos are used at this longer side (px); 0 = the working copy's own size
+    samples_per_ray: 48     # stratified samples per photo ray, over the stretch where it passes near the posed body
     max_distance: 0.04      # samples farther than this from the posed body are empty (m)
+    dilate_px: 2            # outside-mask pixels this close to the fitted body are "unknown" (occluders): never sampled
     round_trip_tolerance: 0.02  # drop samples whose canonical point does not skin back within this (m)
-    dilate_px: 2            # outside-mask pixels this close to the fitted body are "unknown" (occluders): no silhouette loss
-    background_keep: 0.5    # fraction of background rays kept (they teach emptiness around the body)
     rays_per_step: 1024     # photo rays per step
-    silhouette_weight: 0.5  # silhouette term weight relative to the photometric term
-    use_head_crops: false   # also use head crops (off: they repeat the photos' pixels)
+    photos_per_step: 4      # photos a step's rays come from (a step costs the same for any album size)
+    background_fraction: 0.3  # share of a step's rays from background pixels near the body
+    photo_weight: 1.0       # photometric term on rendered person rays
+    silhouette_weight: 0.5  # silhouette term: ray alpha vs person / background
+    opacity_weight: 0.0     # binary-opacity term: each ray's alpha pushed to 0 or 1
+    surface_weight: 1.0     # surface-colour term: field colour at the exact canonical point each person pixel shows
+    surface_points_per_step: 4096  # surface points of that term per step
   weights:                  # loss weights, each schedulable
     sds: 1.0                # 3D-SDS (0 = no diffusion model is loaded)
     geo: 1.0                # multiplies geo.weight

@@ -1,8 +1,8 @@
 """Resolve the workflow config for one subject and stage: defaults <- profile <- subject.
 
 `config/config.yaml` holds a top-level section per stage (the defaults), `profiles` (named
-bundles of stage overrides, e.g. the small fast "demo" profile) and `subjects` (album path,
-class word, attributes, profile, per-stage overrides).
+bundles of stage overrides, e.g. the small fast "demo" profile), `subjects` (album path,
+class word, attributes, profile, per-stage overrides) and `bench` (benchmark sets of subjects).
 """
 
 from __future__ import annotations
@@ -11,11 +11,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from pfavatar.config import check_subject_name, deep_merge, from_dict
+from pfavatar.config import SAFE_NAME, check_subject_name, deep_merge, from_dict
 from pfavatar.errors import ConfigError
 from pfavatar.stages import STAGES, stage_class
 
-RESERVED = {"subjects", "profiles", "paths"}
+RESERVED = {"subjects", "profiles", "paths", "bench"}
 
 
 @dataclass(frozen=True)
@@ -32,6 +32,28 @@ class SubjectConfig:
 @dataclass(frozen=True)
 class PathsConfig:
     results: str = "results"  # where every output goes (relative to the repository root, or absolute)
+
+
+@dataclass(frozen=True)
+class BenchConfig:
+    sets: dict[str, tuple[str, ...]] = field(default_factory=dict)  # benchmark set name -> its subjects (each under subjects:)
+
+
+def bench_config(config: dict) -> BenchConfig:
+    """The benchmark sets, checked against `subjects` (a set is a folder name and lists real subjects)."""
+    bench = from_dict(BenchConfig, config.get("bench"), prefix="bench")
+    subjects = config.get("subjects") or {}
+    for name, members in bench.sets.items():
+        if not SAFE_NAME.match(name):
+            raise ConfigError(f"bench.sets: set name {name!r} is not a safe identifier (it names the bench/<set> folder)")
+        if not members:
+            raise ConfigError(f"bench.sets.{name}: lists no subject")
+        for subject in members:
+            if subject not in subjects:
+                raise ConfigError(f"bench.sets.{name}: {subject!r} is not under subjects:")
+        if len(set(members)) != len(members):
+            raise ConfigError(f"bench.sets.{name}: lists a subject twice")
+    return bench
 
 
 def subject_config(config: dict, subject: str) -> SubjectConfig:
@@ -84,6 +106,7 @@ def validate(config: dict) -> None:
         if key not in STAGES and key not in RESERVED:
             raise ConfigError(f"unknown top-level config section {key!r}")
     from_dict(PathsConfig, config.get("paths"), prefix="paths")
+    bench_config(config)
     for stage in STAGES:
         stage_config(config, stage)
     for subject in config.get("subjects") or {}:

@@ -1,10 +1,13 @@
 """The album photometric term: fitted photos as posed-space supervision of the canonical field.
 
-`AlbumTerm.build` reads stage-1 artifacts (prep/<subject>/samples.json: photos, person masks,
-OpenPose keypoints), fits body pose + camera per photo (`pfavatar.avatar.fit`), drops photos
-whose fit is poor, and caches each usable photo's rays mapped into canonical space
-(`pfavatar.avatar.photo_rays`). Each step, `loss` renders a random batch of those rays through
-the canonical field and returns a masked photometric and a silhouette term.
+`AlbumTerm.build` reads stage-1 artifacts (prep/<subject>/samples.json: photos and person
+masks) and the album body fit (bodyfit/<subject>/fit.json, `pfavatar.body.fit`), keeps the
+photos the fit marked usable, and prepares each one's pixel maps (`PhotoSource`). Each step,
+`loss` draws rays from a few photos, renders them through the canonical field and returns a
+photometric term on person pixels, a silhouette term (person vs background near the body),
+an opacity term that pushes every ray to be either empty or opaque (a crisp surface, not a
+haze), and a surface-colour term: the field's colour at the exact canonical surface point
+each person pixel shows, which converges in a fraction of the steps ray rendering needs.
 """
 
 from __future__ import annotations
@@ -17,9 +20,10 @@ from pathlib import Path
 import cv2
 import numpy as np
 import torch
+from scipy.spatial import cKDTree
 
-from pfavatar.avatar.fit import FitConfig, body_keypoints_fn, fit_photos
-from pfavatar.avatar.photo_rays import PhotoRays, build_photo_rays, composite_rays
+from pfavatar.avatar.photo_rays import PERSON, PhotoSource, RayBatch, composite_rays
+from pfavatar.body.fit import AlbumFit, FitConfig
 from pfavatar.errors import InputError
 
 log = logging.getLogger(__name__)
@@ -31,128 +35,138 @@ class AlbumConfig:
 
     enabled: bool = True  # photometric + silhouette loss on fitted album photos (false = ablation)
     fit: FitConfig = field(default_factory=FitConfig)
-    resolution: int = 128  # photos are used at this longer side (pixels)
-    samples_per_ray: int = 48  # samples along each photo ray, over the stretch where it passes near the posed body
+    resolution: int = 0  # photos are used at this longer side (px); 0 = the working copy's own size
+    samples_per_ray: int = 48  # stratified samples along each ray, over the stretch where it passes near the posed body
     max_distance: float = 0.04  # samples farther than this from the posed body's vertices are empty (m)
     dilate_px: int = 2  # outside-mask pixels this close to the fitted body's silhouette are "unknown" (occluders)
-    background_keep: float = 0.5  # fraction of background rays kept (they teach emptiness around the body)
     round_trip_tolerance: float = 0.02  # drop samples whose canonical point does not skin back within this (m)
     rays_per_step: int = 1024  # photo rays rendered per training step
-    silhouette_weight: float = 0.5  # weight of the silhouette term relative to the photometric term
-    use_head_crops: bool = False  # also use head-crop samples (their keypoints are in crop pixels)
+    photos_per_step: int = 4  # photos a step's rays are drawn from (a step costs the same for any album size)
+    background_fraction: float = 0.3  # share of a step's rays from background pixels near the body
+    photo_weight: float = 1.0  # weight of the photometric term on rendered person rays
+    silhouette_weight: float = 0.5  # weight of the silhouette term
+    opacity_weight: float = 0.0  # weight of the binary-opacity term (ray alpha pushed to 0 or 1)
+    surface_weight: float = 1.0  # weight of the surface-colour term (field colour at the canonical point a person pixel shows)
+    surface_points_per_step: int = 4096  # surface points of that term per step
+
+    def __post_init__(self):
+        if self.resolution < 0 or self.samples_per_ray < 2 or self.rays_per_step < 1 or self.photos_per_step < 1:
+            raise ValueError("resolution >= 0, samples_per_ray >= 2, rays_per_step >= 1, photos_per_step >= 1 are required")
+        if not 0.0 <= self.background_fraction < 1.0:
+            raise ValueError(f"background_fraction must be in [0, 1), got {self.background_fraction}")
 
 
-def _read_image(path: Path, size: tuple[int, int], gray: bool = False) -> np.ndarray:
+def _read_image(path: Path, size: tuple[int, int] | None, gray: bool = False) -> np.ndarray:
     img = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE if gray else cv2.IMREAD_COLOR)
     if img is None:
         raise InputError(f"{path}: cannot read image")
-    img = cv2.resize(img, size, interpolation=cv2.INTER_AREA)
+    if size is not None and (img.shape[1], img.shape[0]) != size:
+        img = cv2.resize(img, size, interpolation=cv2.INTER_AREA)
     if gray:
         return img.astype(np.float32) / 255.0
     return cv2.cvtColor(img, cv2.COLOR_BGR2RGB).astype(np.float32) / 255.0
 
 
-def _silhouette(points: np.ndarray, camera, radius: int) -> np.ndarray:
-    """Binary silhouette of a dense vertex cloud: projected points, dilated and closed."""
-    pix, depth = camera.project(points)
-    sil = np.zeros((camera.height, camera.width), np.uint8)
-    ok = (depth > 0) & (pix[:, 0] >= 0) & (pix[:, 1] >= 0) & (pix[:, 0] < camera.width) & (pix[:, 1] < camera.height)
-    sil[pix[ok, 1].astype(int), pix[ok, 0].astype(int)] = 1
-    k = np.ones((2 * radius + 1, 2 * radius + 1), np.uint8)
-    return cv2.morphologyEx(cv2.dilate(sil, k), cv2.MORPH_CLOSE, k) > 0
-
-
 @dataclass
 class PhotoEntry:
     id: str
-    rays: PhotoRays
+    source: PhotoSource
     image: np.ndarray  # working-resolution RGB (for the summary)
     mask: np.ndarray
 
 
 class AlbumTerm:
-    """Fitted album photos and their canonical-space rays."""
+    """Fitted album photos and their ray sources."""
 
-    def __init__(self, entries: list[PhotoEntry], report: list[dict], cfg: AlbumConfig):
+    def __init__(self, entries: list[PhotoEntry], report: list[dict], cfg: AlbumConfig, canonical_vertices: np.ndarray):
         self.entries, self.report, self.cfg = entries, report, cfg
-        self.points = torch.cat([e.rays.points for e in entries]) if entries else torch.zeros(0, 1, 3)
-        self.valid = torch.cat([e.rays.valid for e in entries]) if entries else torch.zeros(0, 1, dtype=torch.bool)
-        self.deltas = torch.cat([e.rays.deltas for e in entries]) if entries else torch.zeros(0, 1)
-        self.rgb = torch.cat([e.rays.rgb for e in entries]) if entries else torch.zeros(0, 3)
-        self.label = torch.cat([e.rays.label for e in entries]) if entries else torch.zeros(0, dtype=torch.int8)
+        self.canonical_tree = cKDTree(np.asarray(canonical_vertices, np.float64))
 
     def __len__(self) -> int:
-        return len(self.rgb)
+        return sum(len(e.source.person_idx) for e in self.entries)
+
+    def nbytes(self) -> int:
+        return sum(e.source.nbytes() + e.image.nbytes + e.mask.nbytes for e in self.entries)
 
     @classmethod
-    def build(cls, samples_json: Path, results_root: Path, body, cfg: AlbumConfig, seed: int) -> "AlbumTerm":
+    def build(cls, samples_json: Path, results_root: Path, fit: AlbumFit, cfg: AlbumConfig) -> "AlbumTerm":
+        """Photos of samples.json that the fit marked usable, at `cfg.resolution`."""
         data = json.loads(Path(samples_json).read_text())
-        kinds = ("photo", "head") if cfg.use_head_crops else ("photo",)
-        samples = [s for s in data["samples"] if s.get("kind", "photo") in kinds]
-        kps, sizes, images, masks = [], [], [], []
-        for s in samples:
-            W0, H0 = int(s["width"]), int(s["height"])
-            scale = cfg.resolution / max(W0, H0)
-            W, H = max(8, round(W0 * scale)), max(8, round(H0 * scale))
-            kp_json = json.loads((results_root / s["keypoints"]).read_text())
-            kp = np.asarray(kp_json["body"], dtype=np.float64).reshape(18, 3)
-            kp[:, 0] *= W / W0
-            kp[:, 1] *= H / H0
-            kps.append(kp)
-            sizes.append((W, H))
-            images.append(_read_image(results_root / s["image"], (W, H)))
-            masks.append(_read_image(results_root / s["mask"], (W, H), gray=True))
-        joints_fn, pose_dim, to_pose = body_keypoints_fn(body)
-        fits = fit_photos(kps, sizes, joints_fn, pose_dim, cfg.fit)
+        fits = fit.by_id()
+        body = fit.body
         entries, report = [], []
-        for i, (s, fit) in enumerate(zip(samples, fits)):
+        for s in (s for s in data["samples"] if s.get("kind", "photo") == "photo"):
             row = {"id": s["id"], "used": False}
-            if fit is None:
-                row["reason"] = "too few keypoints"
+            pf = fits.get(s["id"])
+            if pf is None or not pf.used:
+                row["reason"] = "not in the body fit" if pf is None else f"body fit: {pf.reason or 'not used'}"
                 report.append(row)
                 continue
-            posed = body.pose(to_pose(fit.pose))
-            verts = posed.vertices.numpy().astype(np.float64)
-            sil = _silhouette(verts, fit.camera, radius=max(1, cfg.resolution // 128))
-            m = masks[i] > 0.5
-            iou = float((sil & m).sum() / max(1, (sil | m).sum()))
-            row.update(fit_error=round(fit.error, 4), fit_error_px=round(fit.error_px, 2),
-                       keypoints=fit.keypoints_used, silhouette_iou=round(iou, 3),
-                       camera=fit.camera.to_json())
-            if not fit.ok:
-                row["reason"] = f"keypoint fit error {fit.error:.3f} > {cfg.fit.max_error}"
+            W0, H0 = int(s["width"]), int(s["height"])
+            scale = cfg.resolution / max(W0, H0) if cfg.resolution else 1.0
+            W, H = max(8, round(W0 * scale)), max(8, round(H0 * scale))
+            image = _read_image(results_root / s["image"], (W, H))
+            mask = _read_image(results_root / s["mask"], (W, H), gray=True)
+            posed = body.pose(pf.pose)
+            src = PhotoSource(image, mask, pf.camera.resized(W, H), posed.vertices.numpy(), posed.vertex_transforms.numpy(),
+                              body.faces.numpy(), cfg.max_distance, cfg.dilate_px, body.vertices.numpy())
+            if not len(src.person_idx):
+                row["reason"] = "no person pixel near the fitted body"
                 report.append(row)
                 continue
-            inverse = torch.linalg.inv(posed.vertex_transforms).numpy().astype(np.float64)
-            rays = build_photo_rays(images[i], masks[i], fit.camera, verts, inverse, sil,
-                                    body.vertices.numpy().astype(np.float64), cfg.samples_per_ray, cfg.max_distance,
-                                    cfg.dilate_px, cfg.background_keep, seed + i, cfg.round_trip_tolerance)
-            row["used"], row["rays"] = True, len(rays)
-            entries.append(PhotoEntry(s["id"], rays, images[i], masks[i]))
+            row.update(used=True, width=W, height=H, person_rays=int(len(src.person_idx)),
+                       background_rays=int(len(src.background_idx)), mask_coverage=round(src.mask_coverage, 3))
+            entries.append(PhotoEntry(s["id"], src, image, mask))
             report.append(row)
-            log.info("album photo %s: fit error %.3f (%.1f px), silhouette IoU %.2f, %d rays",
-                     s["id"], fit.error, fit.error_px, iou, len(rays))
-        return cls(entries, report, cfg)
+            log.info("album photo %s: %dx%d, %d person and %d background rays, %.0f%% of the mask near the body",
+                     s["id"], W, H, len(src.person_idx), len(src.background_idx), 100 * src.mask_coverage)
+        return cls(entries, report, cfg, body.vertices.numpy())
+
+    def _chosen(self, generator: torch.Generator) -> list[int]:
+        k = min(self.cfg.photos_per_step, len(self.entries))
+        return torch.randperm(len(self.entries), generator=generator)[:k].tolist()
+
+    def batch(self, generator: torch.Generator) -> RayBatch:
+        """Rays from `photos_per_step` photos drawn at random (person and background pixels)."""
+        cfg = self.cfg
+        chosen = self._chosen(generator)
+        per = max(1, cfg.rays_per_step // len(chosen))
+        n_bg = int(round(per * cfg.background_fraction))
+        parts = []
+        for i in chosen:
+            src = self.entries[i].source
+            pools = [(src.person_idx, per - n_bg), (src.background_idx, n_bg if len(src.background_idx) else 0)]
+            idx = np.concatenate([pool[torch.randint(0, len(pool), (n,), generator=generator).numpy()]
+                                  for pool, n in pools if n > 0])
+            parts.append(src.rays(idx, cfg.samples_per_ray, self.canonical_tree, cfg.round_trip_tolerance, generator))
+        return RayBatch(*(torch.cat([getattr(p, f) for p in parts]) for f in ("points", "valid", "deltas", "rgb", "label", "posed")))
 
     def loss(self, field_fn, generator: torch.Generator) -> dict[str, torch.Tensor]:
-        """Photometric (person pixels, over a random background) and silhouette terms on a ray batch."""
-        n = min(self.cfg.rays_per_step, len(self))
-        idx = torch.randint(0, len(self), (n,), generator=generator)
-        pts, valid = self.points[idx], self.valid[idx]
-        flat = pts.reshape(-1, 3)
+        """Photometric (person pixels, over a random background), silhouette and opacity terms on a ray batch."""
+        b = self.batch(generator)
+        n, S = b.valid.shape
+        flat = b.points.reshape(-1, 3)
+        vf = b.valid.reshape(-1)
         sigma = torch.zeros(flat.shape[0])
         rgb = torch.zeros(flat.shape[0], 3)
-        vf = valid.reshape(-1)
         if vf.any():
             s, c = field_fn(flat[vf])
-            sigma = sigma.index_put((vf.nonzero()[:, 0],), s.float())
-            rgb = rgb.index_put((vf.nonzero()[:, 0],), c.float())
-        color, alpha = composite_rays(sigma.view(n, -1), rgb.view(n, -1, 3), self.deltas[idx])
-        label = self.label[idx]
+            where = (vf.nonzero()[:, 0],)
+            sigma = sigma.index_put(where, s.float())
+            rgb = rgb.index_put(where, c.float())
+        color, alpha = composite_rays(sigma.view(n, S), rgb.view(n, S, 3), b.deltas)
         bg = torch.rand(1, 3, generator=generator)
-        person = label == 1
+        person = b.label == PERSON
         over = color + (1 - alpha[:, None]) * bg
-        photometric = ((over - self.rgb[idx]) ** 2).sum(-1)[person].mean() if person.any() else alpha.sum() * 0
-        known = label >= 0
-        silhouette = ((alpha - person.float()) ** 2)[known].mean() if known.any() else alpha.sum() * 0
-        return {"photo": photometric, "silhouette": silhouette}
+        photometric = ((over - b.rgb) ** 2).sum(-1)[person].mean() if person.any() else alpha.sum() * 0
+        silhouette = ((alpha - person.float()) ** 2).mean()
+        a = alpha.clamp(1e-4, 1 - 1e-4)
+        opacity = -(a * a.log() + (1 - a) * (1 - a).log()).mean()
+        terms = {"photo": photometric, "silhouette": silhouette, "opacity": opacity}
+        if self.cfg.surface_weight > 0:
+            pairs = [self.entries[i].source.surface(max(1, self.cfg.surface_points_per_step // self.cfg.photos_per_step), generator)
+                     for i in self._chosen(generator) if len(self.entries[i].source.surface_points)]
+            if pairs:
+                pts, target = torch.cat([p[0] for p in pairs]), torch.cat([p[1] for p in pairs])
+                terms["surface"] = ((field_fn(pts)[1].float() - target) ** 2).sum(-1).mean()
+        return terms

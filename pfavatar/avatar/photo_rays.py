@@ -1,18 +1,27 @@
-"""The album's own pixels as supervision: photo rays mapped into canonical space.
+"""The album's own pixels as supervision: photo rays mapped into canonical space, on demand.
 
-For a photo whose body pose and camera have been fitted, each pixel's ray is sampled inside
-the posed body's bounding box; every sample point takes the skinning transform of its
-nearest posed vertex and is carried back to the canonical A-pose by inverse LBS. Rays are
-sampled finely only where they pass near the posed body (a coarse first pass finds that
-interval). The canonical field is then queried at those points and composited along the posed ray, so a
-photo in any pose supervises the one canonical avatar. Points farther than `max_distance`
-from the posed body are empty. The mapping depends only on the fit, so it is computed once
-per photo and cached as tensors.
+For a photo whose body pose and camera are fitted (`pfavatar.body.fit`), `PhotoSource` keeps
+only per-pixel maps at the photo's working resolution: the colour, a label (person /
+background near the body / unknown) and the depth interval where the pixel's ray passes within
+`max_distance` of the posed body (from the projected posed vertices' depths, spread by a
+min/max filter as wide as `max_distance` in pixels). A training step draws a few pixels and
+`PhotoSource.rays` samples their rays in that interval, gives each sample the skinning of its
+nearest posed vertex, and carries it back to the canonical A-pose by inverse LBS. The
+canonical field is then queried there and composited along the posed ray, so a photo in any
+pose supervises the one canonical avatar. Memory grows with pixels (a few MB per photo),
+never with pixels x samples, and a step costs the same for any album size.
 
-Pixels are labelled: person (mask), background (outside the mask and outside the dilated
-silhouette of the fitted body) and unknown (outside the mask but where the body should be:
-an occluder or fit error) which carries no silhouette loss, so occluders in front of the
-person never carve holes in the avatar.
+Labels: person (mask); background (outside the mask, inside the band around the body where
+rays pass near it: they teach emptiness); unknown (outside the mask but inside the fitted
+body's dilated silhouette: an occluder or a fit error) is never sampled, so occluders in front
+of the person never carve holes in the avatar. Samples farther than `max_distance` from the
+posed body are empty; where body parts touch in the pose (hand on hip) the nearest posed
+vertex can belong to the wrong part, and a sample whose canonical point does not skin back
+within `round_trip_tolerance` is dropped.
+
+Person pixels where the fitted body is the front-most surface also map exactly (rasterized
+barycentrics, no nearest-vertex step) to a canonical surface point: the album's colour at that
+point, a direct and cheap supervision of the field's colour at the surface.
 """
 
 from __future__ import annotations
@@ -25,110 +34,123 @@ import torch
 from scipy.spatial import cKDTree
 
 from pfavatar.body.camera import Camera
+from pfavatar.body.render import rasterize
+
+PERSON, BACKGROUND, UNKNOWN = 1, 0, -1
 
 
 @dataclass
-class PhotoRays:
-    """Cached canonical sample points for the usable pixels of one photo."""
+class RayBatch:
+    """Canonical sample points of a batch of photo rays."""
 
-    points: torch.Tensor  # (R, S, 3) canonical positions of the ray samples
-    valid: torch.Tensor  # (R, S) bool: sample is near the posed body
+    points: torch.Tensor  # (R, S, 3) canonical positions
+    valid: torch.Tensor  # (R, S) bool: near the posed body and round-trip consistent
     deltas: torch.Tensor  # (R, S) posed-space distance between samples (m)
     rgb: torch.Tensor  # (R, 3) target colour
-    label: torch.Tensor  # (R,) 1 person, 0 background, -1 unknown
-
-    def __len__(self) -> int:
-        return self.points.shape[0]
+    label: torch.Tensor  # (R,) PERSON or BACKGROUND
+    posed: torch.Tensor  # (R, S, 3) the samples' posed-space positions
 
 
-def _ray_box(origins: np.ndarray, dirs: np.ndarray, lo: np.ndarray, hi: np.ndarray):
-    """Slab test: (near, far, hit) for rays against an axis-aligned box."""
-    with np.errstate(divide="ignore", invalid="ignore"):
-        inv = 1.0 / np.where(np.abs(dirs) < 1e-12, 1e-12, dirs)
-        t0, t1 = (lo - origins) * inv, (hi - origins) * inv
-    near = np.minimum(t0, t1).max(axis=1)
-    far = np.maximum(t0, t1).min(axis=1)
-    near = np.maximum(near, 0.0)
-    return near, far, far > near
+class PhotoSource:
+    """One fitted photo's pixel maps and posed body, ready to sample rays from."""
 
+    def __init__(self, image: np.ndarray, mask: np.ndarray, camera: Camera, posed_vertices: np.ndarray,
+                 vertex_transforms: np.ndarray, faces: np.ndarray, max_distance: float, dilate_px: int,
+                 canonical_vertices: np.ndarray | None = None):
+        """image HxWx3 in [0,1], mask HxW in [0,1] and camera all at the working resolution;
+        posed_vertices (V, 3) world; vertex_transforms (V, 4, 4) canonical -> posed per vertex.
+        With `canonical_vertices` (and `faces`), person pixels where the fitted body is the
+        front-most surface also get their exact canonical surface point (`surface_points`)."""
+        H, W = mask.shape
+        self.camera, self.max_distance = camera, max_distance
+        self.image = torch.as_tensor((np.clip(image, 0, 1) * 255 + 0.5).astype(np.uint8).reshape(-1, 3))
+        self.posed = np.asarray(posed_vertices, np.float64)
+        self.forward = np.asarray(vertex_transforms, np.float32)
+        self.inverse = np.linalg.inv(self.forward.astype(np.float64)).astype(np.float32)
+        self.tree = cKDTree(self.posed)
+        pix, depth = camera.project(self.posed)
+        inside = (depth > 1e-3) & (pix[:, 0] >= 0) & (pix[:, 1] >= 0) & (pix[:, 0] < W) & (pix[:, 1] < H)
+        x, y = pix[inside, 0].astype(int), pix[inside, 1].astype(int)
+        front = np.full((H, W), 1e9, np.float32)  # finite sentinels: OpenCV's min/max filters mishandle inf
+        back = np.full((H, W), -1e9, np.float32)
+        np.minimum.at(front, (y, x), depth[inside].astype(np.float32))
+        np.maximum.at(back, (y, x), depth[inside].astype(np.float32))
+        f = float(camera.K[1, 1])
+        z = float(np.median(depth[inside])) if inside.any() else 1.0
+        r = int(np.ceil(max_distance * f / max(z, 1e-3))) + 1  # max_distance in pixels, at the body's depth
+        disc = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+        front = cv2.erode(front, disc)  # min filter: the nearest surface within r pixels
+        back = cv2.dilate(back, disc)
+        band = (front < 1e8) & (back > -1e8)
+        self.near = np.where(band, np.maximum(front - max_distance, 1e-3), 0).astype(np.float32).reshape(-1)
+        self.far = np.where(band, back + max_distance, 0).astype(np.float32).reshape(-1)
+        # the fitted body's own silhouette: splatted vertices closed over their spacing
+        hit = np.zeros((H, W), np.uint8)
+        hit[y, x] = 1
+        k = max(1, int(np.ceil(0.015 * f / max(z, 1e-3))))
+        sil = cv2.morphologyEx(hit, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * k + 1, 2 * k + 1)))
+        near_body = cv2.dilate(sil, np.ones((2 * dilate_px + 1, 2 * dilate_px + 1), np.uint8)) > 0
+        person = mask > 0.5
+        label = np.where(person, PERSON, np.where(near_body, UNKNOWN, BACKGROUND))
+        self.label = label.reshape(-1)
+        flat_band = band.reshape(-1)
+        self.person_idx = np.flatnonzero((self.label == PERSON) & flat_band)
+        self.background_idx = np.flatnonzero((self.label == BACKGROUND) & flat_band)
+        self.mask_coverage = float(len(self.person_idx) / max(1, int(person.sum())))  # mask pixels the body reaches
+        self.silhouette = sil > 0
+        self.surface_points = np.zeros((0, 3), np.float32)
+        self.surface_rgb = torch.zeros(0, 3, dtype=torch.uint8)
+        if canonical_vertices is not None and len(faces):
+            frags = rasterize(camera, torch.as_tensor(self.posed, dtype=torch.float32), torch.as_tensor(faces))
+            hit = (frags.face.numpy().reshape(-1) >= 0) & (self.label == PERSON)
+            tri = np.asarray(faces)[frags.face.numpy().reshape(-1)[hit]]
+            bary = frags.bary.numpy().reshape(-1, 3)[hit]
+            cv = np.asarray(canonical_vertices, np.float32)
+            self.surface_points = np.einsum("nk,nkc->nc", bary, cv[tri]).astype(np.float32)
+            self.surface_rgb = self.image[torch.as_tensor(np.flatnonzero(hit))]
 
-def build_photo_rays(
-    image: np.ndarray,
-    mask: np.ndarray,
-    camera: Camera,
-    posed_vertices: np.ndarray,
-    vertex_inverse: np.ndarray,
-    body_silhouette: np.ndarray,
-    canonical_vertices: np.ndarray | None,
-    samples_per_ray: int,
-    max_distance: float,
-    dilate_px: int,
-    background_keep: float,
-    seed: int,
-    round_trip_tolerance: float = 0.02,
-) -> PhotoRays:
-    """Rays of one photo (already at the working resolution) mapped into canonical space.
-
-    image HxWx3 in [0,1]; mask HxW person mask in [0,1]; camera at the same resolution;
-    posed_vertices (V,3) world; vertex_inverse (V,4,4) posed->canonical transform per vertex
-    (inverse of the vertex's blended LBS transform); body_silhouette HxW bool of the fitted
-    posed body. `background_keep` is the fraction of background rays kept (they only teach
-    emptiness, and most are far from the body).
-    """
-    H, W = mask.shape
-    pad = max_distance
-    lo, hi = posed_vertices.min(0) - pad, posed_vertices.max(0) + pad
-    origins, dirs = (t.reshape(-1, 3).numpy().astype(np.float64) for t in camera.rays())
-    near, far, hit = _ray_box(origins, dirs, lo, hi)
-
-    person = mask.reshape(-1) > 0.5
-    kernel = np.ones((2 * dilate_px + 1, 2 * dilate_px + 1), np.uint8)
-    near_body = cv2.dilate(body_silhouette.astype(np.uint8), kernel).reshape(-1) > 0
-    label = np.where(person, 1, np.where(near_body, -1, 0))
-    rng = np.random.default_rng(seed)
-    keep = hit & ((label == 1) | ((label == 0) & (rng.random(label.shape) < background_keep)))
-    idx = np.nonzero(keep)[0]
-
-    tree = cKDTree(posed_vertices)
-    # Pass 1: find where each ray runs within max_distance of the posed body (coarse samples).
-    P = 96
-    frac = (np.arange(P) + 0.5) / P
-    t = near[idx, None] + (far[idx] - near[idx])[:, None] * frac[None]
-    d, _ = tree.query((origins[idx, None] + dirs[idx, None] * t[..., None]).reshape(-1, 3), workers=-1)
-    close = d.reshape(len(idx), P) <= max_distance + (far[idx] - near[idx])[:, None] / P
-    hit_body = close.any(1)
-    first = np.where(hit_body, np.argmax(close, 1), 0)
-    last = np.where(hit_body, P - 1 - np.argmax(close[:, ::-1], 1), 0)
-    step = (far[idx] - near[idx]) / P
-    lo_t = np.where(hit_body, t[np.arange(len(idx)), first] - step, near[idx])
-    hi_t = np.where(hit_body, t[np.arange(len(idx)), last] + step, near[idx] + 1e-3)
-    # Pass 2: samples_per_ray samples in that interval only (fine steps where the body is).
-    S = samples_per_ray
-    frac = (np.arange(S) + 0.5) / S
-    t = lo_t[:, None] + (hi_t - lo_t)[:, None] * frac[None]
-    pts = origins[idx, None] + dirs[idx, None] * t[..., None]  # (R, S, 3) posed
-    flat = pts.reshape(-1, 3)
-    dist, nn = tree.query(flat, workers=-1)
-    inv = vertex_inverse[nn]  # (N, 4, 4)
-    canon = np.einsum("nij,nj->ni", inv[:, :3, :3], flat) + inv[:, :3, 3]
-    valid = dist <= max_distance
-    if canonical_vertices is not None:
-        # Round trip: skin the canonical point forward with ITS nearest canonical vertex; where
-        # body parts touch in the pose (hand on hip, arm on torso) the posed-space nearest vertex
-        # belongs to the wrong part and the point does not come back: drop it.
-        _, cn = cKDTree(canonical_vertices).query(canon, workers=-1)
-        fwd = np.linalg.inv(vertex_inverse[cn])
+    def rays(self, idx: np.ndarray, samples: int, canonical_tree: cKDTree, round_trip_tolerance: float,
+             generator: torch.Generator) -> RayBatch:
+        """Stratified samples of the rays through flat pixel indices `idx`, mapped to canonical space."""
+        cam = self.camera
+        W = cam.width
+        px = torch.as_tensor(idx % W, dtype=torch.float32) + 0.5
+        py = torch.as_tensor(idx // W, dtype=torch.float32) + 0.5
+        d_cam = torch.stack([(px - cam.K[0, 2]) / cam.K[0, 0], (py - cam.K[1, 2]) / cam.K[1, 1], torch.ones_like(px)], -1)
+        c2w = cam.c2w
+        dirs = d_cam @ c2w[:3, :3].T  # unnormalised: t is camera depth, matching near/far
+        near = torch.as_tensor(self.near[idx])
+        far = torch.as_tensor(self.far[idx])
+        u = (torch.arange(samples, dtype=torch.float32) + torch.rand(len(idx), samples, generator=generator)) / samples
+        t = near[:, None] + (far - near)[:, None] * u
+        pts = (c2w[:3, 3] + dirs[:, None] * t[..., None]).reshape(-1, 3).numpy().astype(np.float64)
+        dist, nn = self.tree.query(pts, workers=-1)
+        inv = self.inverse[nn]
+        canon = np.einsum("nij,nj->ni", inv[:, :3, :3], pts) + inv[:, :3, 3]
+        valid = dist <= self.max_distance
+        _, cn = canonical_tree.query(canon, workers=-1)
+        fwd = self.forward[cn]
         back = np.einsum("nij,nj->ni", fwd[:, :3, :3], canon) + fwd[:, :3, 3]
-        valid &= np.linalg.norm(back - flat, axis=1) <= round_trip_tolerance
-    deltas = np.broadcast_to(((hi_t - lo_t) / S)[:, None], t.shape)
-    rgb = image.reshape(-1, 3)[idx]
-    return PhotoRays(
-        points=torch.as_tensor(canon.reshape(len(idx), S, 3), dtype=torch.float32),
-        valid=torch.as_tensor(valid.reshape(len(idx), S)),
-        deltas=torch.as_tensor(np.ascontiguousarray(deltas), dtype=torch.float32),
-        rgb=torch.as_tensor(rgb, dtype=torch.float32),
-        label=torch.as_tensor(label[idx], dtype=torch.int8),
-    )
+        valid &= np.linalg.norm(back - pts, axis=1) <= round_trip_tolerance
+        step = (far - near) / samples * dirs.norm(dim=-1)
+        return RayBatch(
+            points=torch.as_tensor(canon.reshape(len(idx), samples, 3), dtype=torch.float32),
+            valid=torch.as_tensor(valid.reshape(len(idx), samples)),
+            deltas=step[:, None].expand(len(idx), samples).contiguous(),
+            rgb=self.image[torch.as_tensor(idx)].float() / 255.0,
+            label=torch.as_tensor(self.label[idx], dtype=torch.int8),
+            posed=torch.as_tensor(pts.reshape(len(idx), samples, 3), dtype=torch.float32),
+        )
+
+    def surface(self, n: int, generator: torch.Generator) -> tuple[torch.Tensor, torch.Tensor]:
+        """n random (canonical surface point, target colour) pairs of this photo's person pixels."""
+        i = torch.randint(0, len(self.surface_points), (n,), generator=generator)
+        return torch.as_tensor(self.surface_points[i.numpy()]), self.surface_rgb[i].float() / 255.0
+
+    def nbytes(self) -> int:
+        arrays = (self.near, self.far, self.label, self.person_idx, self.background_idx, self.posed, self.forward,
+                  self.inverse, self.surface_points)
+        return int(sum(a.nbytes for a in arrays) + self.image.numel() + self.surface_rgb.numel() + self.tree.size * 64)
 
 
 def composite_rays(sigma: torch.Tensor, rgb: torch.Tensor, deltas: torch.Tensor):

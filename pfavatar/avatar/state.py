@@ -83,6 +83,14 @@ def load_state(
     return int(meta["step"]), meta["extra"]
 
 
-def has_state(folder: str | Path) -> bool:
+def has_state(folder: str | Path, fingerprint: str | None = None) -> bool:
+    """A complete state is there (and, given a fingerprint, it was saved by the same run setup)."""
     folder = Path(folder)
-    return (folder / "state.json").is_file() and (folder / "state.safetensors").is_file()
+    if not ((folder / "state.json").is_file() and (folder / "state.safetensors").is_file()):
+        return False
+    if fingerprint is None:
+        return True
+    try:
+        return json.loads((folder / "state.json").read_text())["extra"].get("fingerprint") == fingerprint
+    except (OSError, ValueError, KeyError):
+        return False

@@ -196,7 +196,9 @@ class BoothAvatar:
         w_album = value_at(cfg.weights.album, step, total)
         if self.album is not None and len(self.album) and w_album > 0:
             terms = self.album.loss(self.field, self.gen)
-            loss = loss + w_album * (terms["photo"] + cfg.album.silhouette_weight * terms["silhouette"])
+            loss = loss + w_album * (cfg.album.photo_weight * terms["photo"] + cfg.album.silhouette_weight * terms["silhouette"]
+                                     + cfg.album.opacity_weight * terms["opacity"]
+                                     + cfg.album.surface_weight * terms.get("surface", 0.0))
             row.update({k: float(v.detach()) for k, v in terms.items()})
         self.optimizer.zero_grad(set_to_none=True)
         if loss.requires_grad:
@@ -208,15 +210,20 @@ class BoothAvatar:
         row["loss"] = float(loss.detach())
         return row
 
-    def _save(self, folder: Path) -> None:
+    def _save(self, folder: Path, fingerprint: str) -> None:
         save_state(folder, self.step, {"field": self.field, "occupancy": self.occupancy}, self.optimizer,
-                   {"gen": self.gen}, {"history": self.history, "skipped": self.skipped})
+                   {"gen": self.gen}, {"history": self.history, "skipped": self.skipped, "fingerprint": fingerprint})
 
-    def train(self, work: Path, validate: Callable[[int], None] | None = None, stop_after: int | None = None) -> list[dict]:
-        """Run to `train.steps` (resuming from `work/state` when present). `stop_after` ends early (tests)."""
+    def train(self, work: Path, validate: Callable[[int], None] | None = None, stop_after: int | None = None,
+              fingerprint: str = "") -> list[dict]:
+        """Run to `train.steps`, resuming from `work/state` when it was saved with the same
+        `fingerprint` (a hash of what the run depends on: a changed config or body fit starts
+        over). `stop_after` ends early (tests)."""
         cfg = self.cfg.train
         state = Path(work) / "state"
-        if has_state(state):
+        if has_state(state) and not has_state(state, fingerprint):
+            log.info("ignoring the saved state in %s: it was made with other settings or inputs", state)
+        if has_state(state, fingerprint):
             self.step, extra = load_state(state, {"field": self.field, "occupancy": self.occupancy}, self.optimizer, {"gen": self.gen})
             self.history, self.skipped = extra["history"], extra["skipped"]
             log.info("resumed at step %d from %s", self.step, state)
@@ -233,7 +240,7 @@ class BoothAvatar:
             if validate is not None and cfg.validate_every and self.step % cfg.validate_every == 0:
                 validate(self.step)
             if (cfg.checkpoint_every and self.step % cfg.checkpoint_every == 0) or self.step == cfg.steps:
-                self._save(state)
+                self._save(state, fingerprint)
             if stop_after is not None and self.step >= stop_after:
                 break
         bar.close()
@@ -261,7 +268,7 @@ def loss_curves_png(history: list[dict], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    keys = [k for k in ("loss", "sds", "geo", "photo", "silhouette", "sds_grad") if any(k in r for r in history)]
+    keys = [k for k in ("loss", "sds", "geo", "photo", "surface", "silhouette", "opacity", "sds_grad") if any(k in r for r in history)]
     fig, axes = plt.subplots(1, len(keys), figsize=(3.2 * len(keys), 2.6), squeeze=False)
     for ax, k in zip(axes[0], keys):
         steps = np.array([r["step"] for r in history if k in r and np.isfinite(r[k])])

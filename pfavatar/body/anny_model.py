@@ -48,6 +48,8 @@ SEGMENT_TO_PART = {
     "eye_cavity.L": "head", "eye_cavity.R": "head", "mouth_cavity": "head", "tongue": "head",
     "hand.L": "left_hand", "hand.R": "right_hand", "foot.L": "left_foot", "foot.R": "right_foot",
 }
+FEMALE_WORDS = {"woman", "girl", "lady", "female"}
+MALE_WORDS = {"man", "boy", "gentleman", "male"}
 EXTRA_SEGMENTS = ("eye_front.L", "eye_front.R", "eye_back.L", "eye_back.R", "mouth_cavity")
 
 
@@ -76,6 +78,17 @@ class AnnyModel(BodyModel):
 
     def shape_names(self) -> list[str]:
         return list(self.model.phenotype_labels)
+
+    def typical_shape(self, class_word: str = "") -> dict[str, float]:
+        # Anny's age 0.5 is a teenager (0.67: young adult); at age 0.7, height 0.36 is about
+        # 1.70 m at gender 0.5, the adult mean (1.64 m female, 1.78 m male).
+        shape = {"age": 0.7, "height": 0.36}
+        word = class_word.strip().lower()
+        if word in FEMALE_WORDS:
+            shape["gender"] = 1.0
+        elif word in MALE_WORDS:
+            shape["gender"] = 0.0
+        return shape
 
     def rest(self, shape: dict[str, float] | None = None) -> RestBody:
         import anny

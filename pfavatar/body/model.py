@@ -90,6 +90,15 @@ class BodyModel(abc.ABC):
     def shape_names(self) -> list[str]:
         """Names of the shape parameters (e.g. Anny's phenotypes), each in [0, 1] unless noted."""
 
+    def shape_range(self, name: str) -> tuple[float, float]:
+        """Admissible range of a shape parameter (fits clamp to it)."""
+        return (0.0, 1.0)
+
+    def typical_shape(self, class_word: str = "") -> dict[str, float]:
+        """Where a shape fit starts, for parameters the user did not set: a typical adult
+        (of the subject's class word, e.g. "woman", where the model has a gender parameter)."""
+        return {}
+
     @abc.abstractmethod
     def rest(self, shape: dict[str, float] | None = None) -> RestBody:
         """The rest body for these shape parameters (unknown names raise ValueError)."""

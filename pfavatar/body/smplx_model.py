@@ -149,6 +149,9 @@ class SMPLXModel(BodyModel):
     def shape_names(self) -> list[str]:
         return [f"beta{i}" for i in range(self.data.shapedirs.shape[-1])]
 
+    def shape_range(self, name: str) -> tuple[float, float]:
+        return (-5.0, 5.0)  # betas, in standard deviations
+
     def rest(self, shape: dict[str, float] | None = None) -> RestBody:
         from smplx.joint_names import JOINT_NAMES
         from smplx.lbs import blend_shapes, vertices2joints

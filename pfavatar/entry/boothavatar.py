@@ -16,8 +16,9 @@ import numpy as np
 from pfavatar.avatar.album import AlbumTerm
 from pfavatar.avatar.trainer import BoothAvatar, BoothAvatarConfig, loss_curves_png, render_cameras
 from pfavatar.body.camera import Camera
-from pfavatar.body.config import BodyConfig, build_body
-from pfavatar.config import from_dict
+from pfavatar.body.config import BodyConfig, body_model
+from pfavatar.body.fit import AlbumFit
+from pfavatar.config import config_hash, from_dict, to_dict
 from pfavatar.entry import common
 from pfavatar.io.atomic import atomic_dir, write_json
 from pfavatar.nerf.checkpoint import save_field
@@ -40,6 +41,7 @@ def main(argv=None):
     p.add_argument("--body", required=True, help="resolved `body` config as JSON")
     p.add_argument("--backend", required=True, help="resolved `diffusion` config as JSON")
     p.add_argument("--samples", required=True, help="prep/<subject>/samples.json")
+    p.add_argument("--fit", required=True, help="bodyfit/<subject>/fit.json (the body shape and photo fits)")
     p.add_argument("--controlbooth", required=True, help="controlbooth/<subject> (personalized weights)")
     p.add_argument("--data-root", default=".", help="folder the samples.json paths are relative to (results/)")
     p.add_argument("--root", default=None, help="repository root (relative model paths)")
@@ -52,12 +54,14 @@ def main(argv=None):
     body_cfg = from_dict(BodyConfig, json.loads(args.body), prefix="body")
     started = time.time()
     meta = json.loads(Path(args.samples).read_text())
-    body = build_body(body_cfg)
+    fit = AlbumFit.from_json(json.loads(Path(args.fit).read_text()), body_model(body_cfg))
+    body = fit.body  # the avatar lives in the canonical space of the album's fitted body
 
     album = None
     if cfg.album.enabled:
-        album = AlbumTerm.build(Path(args.samples), Path(args.data_root), body, cfg.album, cfg.train.seed)
-        common.log.info("album term: %d of %d photos usable, %d rays", len(album.entries), len(album.report), len(album))
+        album = AlbumTerm.build(Path(args.samples), Path(args.data_root), fit, cfg.album)
+        common.log.info("album term: %d of %d photos usable, %d person pixels, %.1f MB", len(album.entries),
+                        len(album.report), len(album), album.nbytes() / 1e6)
     guidance = None
     if cfg.weights.sds != 0.0:
         from pfavatar.diffusion.backends import DiffusionConfig
@@ -74,7 +78,9 @@ def main(argv=None):
         views = render_cameras(trainer.field, trainer.occupancy, cams, nerf_cfg)
         _save_png(val_dir / f"step_{step:06d}.png", np.concatenate([v["composite"] for v in views], axis=1))
 
-    history = trainer.train(Path(args.work), validate=validate)
+    fingerprint = config_hash({"boothavatar": to_dict(cfg), "nerf": json.loads(args.nerf), "body": json.loads(args.body),
+                               "fit": fit.to_json(), "samples": meta})
+    history = trainer.train(Path(args.work), validate=validate, fingerprint=fingerprint)
     with atomic_dir(args.out) as tmp:
         save_field(tmp / "avatar.safetensors", trainer.field, trainer.occupancy,
                    extra={"subject": meta["subject"], "steps": trainer.step, "body": body.to_json()})
@@ -88,7 +94,7 @@ def main(argv=None):
         write_json(tmp / "manifest.json", common.manifest(
             "boothavatar", cfg, cfg.train.seed, started, nerf=json.loads(args.nerf), body=json.loads(args.body),
             steps=trainer.step, skipped_steps=trainer.skipped, sds=guidance is not None,
-            album_photos_used=len(album.entries) if album is not None else 0,
+            album_photos_used=len(album.entries) if album is not None else 0, fit_source=fit.source,
             final={k: v for k, v in history[-1].items() if isinstance(v, float)} if history else {},
         ))
 

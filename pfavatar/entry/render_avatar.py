@@ -18,7 +18,8 @@ from pfavatar.avatar.outputs import (
     RenderOutputsConfig, gt_views_folder, load_gt, protocol_cameras, read_rgb, summary_page, write_mask, write_rgb,
 )
 from pfavatar.avatar.trainer import init_field, render_cameras
-from pfavatar.body.config import BodyConfig, build_body
+from pfavatar.body.config import BodyConfig, body_model, build_body
+from pfavatar.body.model import CanonicalPose
 from pfavatar.config import from_dict
 from pfavatar.entry import common
 from pfavatar.evaluate.metrics import evaluate_views
@@ -45,7 +46,9 @@ def main(argv=None):
     started = time.time()
     src = Path(args.avatar)
     field, occupancy = load_field(src / "avatar.safetensors")
-    body = build_body(from_dict(BodyConfig, json.loads(args.body), prefix="body"))
+    body_cfg = from_dict(BodyConfig, json.loads(args.body), prefix="body")
+    fitted = json.loads((src / "avatar.json").read_text())["extra"]["body"]  # the avatar's canonical body
+    body = body_model(body_cfg).build(fitted["shape"], CanonicalPose(**fitted["canonical"]))
     gt_folder = gt_views_folder(Path(args.album)) if cfg.evaluate else None
     cams = protocol_cameras(body, cfg.view_size, gt_folder)
     with torch.no_grad():
@@ -62,13 +65,14 @@ def main(argv=None):
         if gt_folder is not None:
             gts = load_gt(gt_folder, cfg.view_size)
             evaluation = {"avatar": evaluate_views([(v["rgb"], v["alpha"]) for v in views], gts, cfg.metrics)}
-            if cfg.evaluate_body_init:
-                init = init_field(nerf_cfg, body)
-                init_occ = OccupancyGrid(occupancy.cfg, field=init)
-                init_occ.update(init)
-                with torch.no_grad():
-                    iv = render_cameras(init, init_occ, cams, nerf_cfg)
-                evaluation["body_init"] = evaluate_views([(v["rgb"], v["alpha"]) for v in iv], gts, cfg.metrics)
+            if cfg.evaluate_body_init:  # the untextured starting bodies: the fitted one and the configured one
+                for key, b in (("body_init", body), ("configured_body_init", build_body(body_cfg))):
+                    init = init_field(nerf_cfg, b)
+                    init_occ = OccupancyGrid(occupancy.cfg, field=init)
+                    init_occ.update(init)
+                    with torch.no_grad():
+                        iv = render_cameras(init, init_occ, cams, nerf_cfg)
+                    evaluation[key] = evaluate_views([(v["rgb"], v["alpha"]) for v in iv], gts, cfg.metrics)
             evaluation["gt"] = str(gt_folder)
             write_json(tmp / "evaluation.json", evaluation)
             common.log.info("evaluation: %s", {k: v["mean"] for k, v in evaluation.items() if isinstance(v, dict)})
@@ -86,13 +90,14 @@ def main(argv=None):
         report = json.loads((src / "album_report.json").read_text())
         if report:
             used = [r for r in report if r.get("used")]
-            lines.append(f"album photos used by the photometric term: {len(used)}/{len(report)}; mean fit error "
-                         f"{np.mean([r['fit_error'] for r in used]) if used else float('nan'):.3f} of the person's height")
+            lines.append(f"album photos used by the photometric term: {len(used)}/{len(report)}; mean share of the mask "
+                         f"reached by the fitted body {np.mean([r['mask_coverage'] for r in used]) if used else float('nan'):.2f}")
         if evaluation is not None:
-            for k in ("avatar", "body_init"):
+            for k in ("avatar", "body_init", "configured_body_init"):
                 if k in evaluation:
                     m = evaluation[k]["mean"]
-                    lines.append(f"{k}: PSNR {m['psnr']:.2f} dB  SSIM {m['ssim']:.3f}  mask IoU {m['mask_iou']:.3f}")
+                    lines.append(f"{k}: PSNR {m['psnr']:.2f} dB  PSNR in union of masks {m['psnr_union']:.2f} dB  "
+                                 f"SSIM {m['ssim']:.3f}  mask IoU {m['mask_iou']:.3f}")
         summary_page(tmp / "summary.png", album, read_rgb(grid) if grid is not None and grid.is_file() else None,
                      [v["composite"] for v in views], [g[0] for g in gts] if evaluation else None,
                      read_rgb(src / "loss_curves.png"), lines)

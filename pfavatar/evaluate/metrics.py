@@ -75,7 +75,8 @@ def evaluate_views(
     """Per-view and mean metrics for (rgb HxWx3, alpha HxW) pairs, both straight (not premultiplied).
 
     Both sides are composited over the same white background, so the metric sees the
-    silhouette as well as the colours; masked PSNR over the GT person isolates appearance.
+    silhouette as well as the colours; masked PSNR over the GT person isolates appearance, and
+    PSNR over the union of both masks counts a halo or a missing limb as well.
     """
     for name in extra:
         if name not in _REGISTRY:
@@ -87,6 +88,7 @@ def evaluate_views(
         row = {
             "psnr": psnr(p, g),
             "psnr_masked": psnr(p, g, mask=np.asarray(g_a) > 0.5),
+            "psnr_union": psnr(p, g, mask=(np.asarray(g_a) > 0.5) | (np.asarray(p_a) > 0.5)),
             "ssim": ssim(p, g),
             "mask_iou": mask_iou(p_a, g_a),
         }

@@ -14,7 +14,8 @@ Layout of `data/synth/<name>/` (all PNG 8-bit; masks 255 = person):
     gt/keypoints/img_0001.json     true OpenPose keypoints (culled), same format as the pose stage's
     manifest.json                  written by the entry point
 
-`load_body(album_dir)` rebuilds the subject's canonical `Body`; `photo_pose(...)` its poses.
+`load_body(album_dir)` rebuilds the subject's canonical `Body`; `photo_pose(...)` its poses;
+`ground_truth_fit(...)` puts them in the body-fit record format.
 """
 
 from __future__ import annotations
@@ -55,8 +56,8 @@ def sample_subject(rng: np.random.Generator, cfg: SynthConfig) -> tuple[dict, Lo
     gender = cfg.gender if cfg.gender >= 0 else (1.0 - jitter if rng.random() < 0.5 else jitter)
     shape = {"gender": gender, "age": float(rng.uniform(0.62, 0.85)), "muscle": float(rng.uniform(0.3, 0.7)),
              "weight": float(rng.uniform(0.3, 0.7)), "height": float(rng.uniform(0.3, 0.8)),
-             "proportions": float(rng.uniform(0.3, 0.7))}
-    look = sample_look(rng)
+             "proportions": float(rng.uniform(0.3, 0.7)), **cfg.shape}  # drawn first: the rest of the album stays put
+    look = sample_look(rng, cfg.pattern)
     word = cfg.class_word or ("woman" if gender >= 0.5 else "man")
     return shape, look, word
 
@@ -95,6 +96,22 @@ def photo_pose(album: str | Path, body: Body) -> dict[str, tuple[Pose, Camera]]:
     """{photo id: (true body pose, camera)} of a synthetic album."""
     photos = json.loads((Path(album) / "gt" / "photos.json").read_text())["photos"]
     return {p["id"]: (Pose.from_json(p["pose"], body.joint_names), Camera.from_json(p["camera"])) for p in photos}
+
+
+def ground_truth_fit(album: str | Path, ids: list[str]) -> dict:
+    """A body-fit record (bodyfit's fit.json format) of photos `ids` holding the true body, poses
+    and cameras: the oracle the album term can be run with, and the zero of `fit_accuracy`."""
+    album = Path(album)
+    subject = json.loads((album / "gt" / "subject.json").read_text())
+    gt = json.loads((album / "gt" / "photos.json").read_text())
+    photos = {p["id"]: p for p in gt["photos"]}
+    missing = sorted(set(ids) - set(photos))
+    if missing:
+        raise ValueError(f"photos {missing} are not in the synthetic album {album}")
+    return {"source": "ground_truth", "body": subject["body"], "photos": [
+        {"id": i, "width": gt["width"], "height": gt["height"], "fitted": True, "used": True,
+         "camera": photos[i]["camera"], "pose": photos[i]["pose"], "keypoint_error": None, "silhouette_iou": None}
+        for i in ids]}
 
 
 def generate(cfg: SynthConfig, name: str, out: Path) -> dict:

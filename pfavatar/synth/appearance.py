@@ -70,18 +70,20 @@ class Look:
                 f"{self.bottom.colour}{pat(self.bottom)} {bottom}, {self.shoes.colour} shoes")
 
 
-def sample_look(rng: np.random.Generator) -> Look:
+def sample_look(rng: np.random.Generator, pattern: str = "") -> Look:
+    """A random look; `pattern` (one of PATTERNS) fixes that of the top and bottom. The draws are
+    the same either way, so fixing the pattern changes nothing else."""
     names = list(COLOURS)
 
-    def garment(pattern_p: float) -> Garment:
+    def garment(pattern_p: float, fixed: str = "") -> Garment:
         c1, c2 = rng.choice(len(names), size=2, replace=False)
-        pattern = "solid" if rng.random() > pattern_p else str(rng.choice(PATTERNS[1:]))
-        return Garment(names[c1], names[c2], pattern, float(rng.uniform(0.04, 0.09)))
+        drawn = "solid" if rng.random() > pattern_p else str(rng.choice(PATTERNS[1:]))
+        return Garment(names[c1], names[c2], fixed or drawn, float(rng.uniform(0.04, 0.09)))
 
     return Look(
         skin=str(rng.choice(list(SKIN_TONES))), hair=str(rng.choice(list(HAIR_COLOURS))),
         hair_length=str(rng.choice(["short", "long"])), eyes=str(rng.choice(list(EYE_COLOURS))),
-        top=garment(0.5), sleeve=float(rng.choice([0.0, 0.12, 0.2, 0.55])), bottom=garment(0.3),
+        top=garment(0.5, pattern), sleeve=float(rng.choice([0.0, 0.12, 0.2, 0.55])), bottom=garment(0.3, pattern),
         hem=str(rng.choice(["shorts", "knee", "full"], p=[0.25, 0.25, 0.5])), shoes=garment(0.0),
     )
 

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Literal
+
+SHAPE_PHENOTYPES = ("age", "muscle", "weight", "height", "proportions")  # Anny's, besides gender
 
 
 @dataclass(frozen=True)
@@ -23,6 +26,8 @@ class SynthConfig:
     pose_scale: float = 0.5  # fraction of the joint limits used by random standing poses
     gender: float = -1.0  # Anny phenotype; -1 = random (0 male .. 1 female)
     class_word: str = ""  # "" = "woman"/"man" from the gender (recorded in subject.json)
+    shape: dict[str, float] = field(default_factory=dict)  # fixed Anny phenotypes (SHAPE_PHENOTYPES, in [0, 1]); missing = random
+    pattern: Literal["", "solid", "stripes", "checks", "dots"] = ""  # pattern of the top and bottom; "" = random
 
     def __post_init__(self):
         if self.n_photos < 1 or self.width < 32 or self.height < 32 or self.gt_size < 32:
@@ -33,5 +38,10 @@ class SynthConfig:
                 raise ValueError(f"{name} must be probabilities summing to 1, got {probs}")
         if not (self.gender == -1.0 or 0.0 <= self.gender <= 1.0):
             raise ValueError(f"gender must be -1 (random) or in [0, 1], got {self.gender}")
+        for name, value in self.shape.items():
+            if name not in SHAPE_PHENOTYPES:
+                raise ValueError(f"shape.{name}: not one of {list(SHAPE_PHENOTYPES)} (gender has its own option)")
+            if not 0.0 <= value <= 1.0:
+                raise ValueError(f"shape.{name} must be in [0, 1], got {value}")
         if self.supersample not in (1, 2, 3, 4):
             raise ValueError(f"supersample must be 1..4, got {self.supersample}")

@@ -1,35 +1,66 @@
 import numpy as np
 import torch
+from scipy.spatial import cKDTree
 
-from pfavatar.avatar.photo_rays import build_photo_rays, composite_rays
+from pfavatar.avatar.photo_rays import BACKGROUND, PERSON, PhotoSource, composite_rays
 from pfavatar.body.camera import Camera
+from pfavatar.body.render import rasterize
 
 
-def _sphere(n=2000, r=0.3):
+def _sphere(n=3000, r=0.3):
     rng = np.random.default_rng(0)
     v = rng.normal(size=(n, 3))
     return r * v / np.linalg.norm(v, axis=1, keepdims=True)
 
 
-def test_rays_map_back_through_inverse_skinning():
-    """A body translated by +1 m in x: samples return to canonical space and a canonical ball renders its disc."""
+def _ball_source(size=48):
+    """A ball translated by +1 m in x, seen by a camera, with its true disc as the mask."""
     canon = _sphere()
-    shift = np.eye(4); shift[0, 3] = 1.0
+    shift = np.eye(4)
+    shift[0, 3] = 1.0
     posed = canon + shift[:3, 3]
-    inv = np.broadcast_to(np.linalg.inv(shift), (len(canon), 4, 4)).copy()
-    cam = Camera.orbit(0, 0, 3.0, 40, 48, 48, target=(1.0, 0, 0))
+    fwd = np.broadcast_to(shift, (len(canon), 4, 4)).copy()
+    cam = Camera.orbit(0, 0, 3.0, 40, size, size, target=(1.0, 0, 0))
     pix, _ = cam.project(posed)
-    mask = np.zeros((48, 48), np.float32)
-    ys, xs = np.mgrid[:48, :48] + 0.5
+    ys, xs = np.mgrid[:size, :size] + 0.5
     c = pix.mean(0)
     rad = np.abs(pix - c).max()
-    mask[(xs - c[0]) ** 2 + (ys - c[1]) ** 2 < rad**2] = 1
-    img = np.full((48, 48, 3), 0.3, np.float32)
-    rays = build_photo_rays(img, mask, cam, posed, inv, mask > 0, canon, 32, 0.05, 1, 1.0, 0)
-    pts = rays.points[rays.valid]
-    assert abs(float(pts[:, 0].mean())) < 0.05  # back near x = 0
-    sigma = torch.where((rays.points.norm(dim=-1) < 0.3) & rays.valid, 200.0, 0.0)
-    rgb, alpha = composite_rays(sigma, torch.ones(*sigma.shape, 3), rays.deltas)
-    person = rays.label == 1
-    assert alpha[person].mean() > 0.9
-    assert (rays.label == 0).any() and alpha[rays.label == 0].mean() < 0.1
+    mask = ((xs - c[0]) ** 2 + (ys - c[1]) ** 2 < rad**2).astype(np.float32)
+    img = np.full((size, size, 3), 0.3, np.float32)
+    return canon, PhotoSource(img, mask, cam, posed, fwd, np.zeros((0, 3), int), 0.05, 1)
+
+
+def test_rays_map_back_through_inverse_skinning():
+    canon, src = _ball_source()
+    gen = torch.Generator().manual_seed(0)
+    idx = np.concatenate([src.person_idx, src.background_idx])
+    b = src.rays(idx, 32, cKDTree(canon), 0.02, gen)
+    pts = b.points[b.valid]
+    assert len(pts) and abs(float(pts[:, 0].mean())) < 0.05  # back near x = 0
+    sigma = torch.where((b.points.norm(dim=-1) < 0.3) & b.valid, 200.0, 0.0)
+    _, alpha = composite_rays(sigma, torch.ones(*sigma.shape, 3), b.deltas)
+    assert alpha[b.label == PERSON].mean() > 0.9
+    assert (b.label == BACKGROUND).any() and alpha[b.label == BACKGROUND].mean() < 0.1
+    assert np.allclose(b.rgb.numpy(), 0.3, atol=1 / 255)
+
+
+def test_memory_does_not_grow_with_samples_per_ray():
+    _, src = _ball_source(64)
+    assert src.nbytes() < 64 * 64 * 40 + 3000 * 200  # per-pixel maps and the posed body only
+
+
+def test_posed_to_canonical_round_trip_on_the_body(body):
+    """Points near a posed body's surface map to canonical points that skin back to where they were."""
+    pose = body.make_pose({"l_shoulder": [0, 0, -0.6], "r_elbow": [0.0, -0.9, 0.0], "l_knee": [0.5, 0, 0], "spine2": [0.2, 0, 0]})
+    posed = body.pose(pose)
+    cam = Camera.orbit(20, 5, 3.2, 45, 96, 128, target=(0, 0.85, 0))
+    mask = rasterize(cam, posed.vertices, body.faces).mask.numpy().astype(np.float32)
+    img = np.full((128, 96, 3), 0.5, np.float32)
+    src = PhotoSource(img, mask, cam, posed.vertices.numpy(), posed.vertex_transforms.numpy(), body.faces.numpy(), 0.04, 2)
+    tree = cKDTree(body.vertices.numpy())
+    b = src.rays(src.person_idx[::7], 24, tree, 0.02, torch.Generator().manual_seed(1))
+    assert b.valid.float().mean() > 0.1
+    back = body.lbs(b.points[b.valid], pose)  # the body's own forward skinning (canonical nearest vertex)
+    err = (back - b.posed[b.valid]).norm(dim=-1)
+    assert float(err.median()) < 0.002 and float(torch.quantile(err, 0.99)) < 0.02
+    assert src.mask_coverage > 0.95

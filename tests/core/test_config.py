@@ -81,3 +81,17 @@ def test_profile_and_subject_overrides_merge_in_order():
         settings.subject_config({"subjects": {"s": {"profile": "nope"}}}, "s")
     with pytest.raises(ConfigError, match="overrides.posee: unknown stage"):
         settings.subject_config({"subjects": {"s": {"overrides": {"posee": {}}}}}, "s")
+
+
+def test_bench_sets_are_checked():
+    config = {"subjects": {"s": {}}, "bench": {"sets": {"b": ["s"]}}}
+    settings.validate(config)
+    assert settings.bench_config(config).sets == {"b": ("s",)}
+    for sets, message in (({"b": ["t"]}, r"bench.sets.b: 't' is not under subjects:"),
+                          ({"b": []}, "bench.sets.b: lists no subject"),
+                          ({"b": ["s", "s"]}, "bench.sets.b: lists a subject twice"),
+                          ({"../b": ["s"]}, "set name '../b' is not a safe identifier")):
+        with pytest.raises(ConfigError, match=message):
+            settings.validate({**config, "bench": {"sets": sets}})
+    with pytest.raises(ConfigError, match="unknown config key bench.set"):
+        settings.validate({**config, "bench": {"set": {}}})

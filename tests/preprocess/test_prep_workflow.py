@@ -2,14 +2,13 @@
 
 import hashlib
 import json
-import re
 from pathlib import Path
 
 import cv2
 import numpy as np
 import pytest
 
-from support import run_snakemake
+from support import planned_jobs, run_snakemake
 
 
 def album_digest(folder: Path) -> dict:
@@ -71,12 +70,6 @@ def test_outputs_and_report(mixed):
 
 def test_album_untouched(mixed):
     assert album_digest(mixed["album"]) == mixed["before"]
-
-
-def planned_jobs(output: str) -> set[str]:
-    """Rule names of the dry run's "Job stats" table."""
-    table = output.split("Job stats:", 1)[1] if "Job stats:" in output else ""
-    return {m.group(1) for m in re.finditer(r"^(\w+)\s+\d+$", table, re.M)} - {"total"}
 
 
 def test_pose_config_edit_reruns_pose_and_dependents_only(mixed):

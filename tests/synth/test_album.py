@@ -71,3 +71,32 @@ def test_recorded_poses_reproduce_photo_silhouettes(album):
         assert _iou(frags.mask.numpy(), sil) > 0.95, pid
         visible = _mask(album / "gt" / "masks" / f"{pid}.png")
         assert (visible & ~sil).sum() == 0  # the visible person is inside the full silhouette
+
+
+def test_shape_and_pattern_overrides_change_nothing_else():
+    from pfavatar.synth.album import sample_subject
+
+    base_shape, base_look, _ = sample_subject(np.random.default_rng(7), SynthConfig())
+    shape, look, _ = sample_subject(np.random.default_rng(7), SynthConfig(shape={"height": 0.9}, pattern="dots"))
+    assert shape == {**base_shape, "height": 0.9}
+    assert look.top.pattern == look.bottom.pattern == "dots"
+    assert (look.top.colour, look.shoes, look.skin, look.hem) == (base_look.top.colour, base_look.shoes, base_look.skin, base_look.hem)
+    with pytest.raises(ValueError, match="gender has its own option"):
+        SynthConfig(shape={"gender": 0.3})
+    with pytest.raises(ValueError, match=r"shape.age must be in \[0, 1\]"):
+        SynthConfig(shape={"age": 1.5})
+
+
+def test_ground_truth_fit_format(album):
+    from pfavatar.synth.album import ground_truth_fit
+
+    fit = ground_truth_fit(album, ["img_0002"])
+    assert fit["source"] == "ground_truth" and fit["body"] == json.loads((album / "gt" / "subject.json").read_text())["body"]
+    (photo,) = fit["photos"]
+    assert photo["id"] == "img_0002" and photo["fitted"] and photo["used"] and (photo["width"], photo["height"]) == (96, 128)
+    body = load_body(album)
+    pose, cam = photo_pose(album, body)["img_0002"]
+    assert Camera.from_json(photo["camera"]).w2c.tolist() == cam.w2c.tolist()
+    assert photo["pose"] == pose.to_json(body.joint_names)
+    with pytest.raises(ValueError, match="not in the synthetic album"):
+        ground_truth_fit(album, ["img_0009"])

@@ -1,11 +1,41 @@
-# Stage 2 (issue 6): BoothAvatar and the finished avatar.
+# Stage 2: the album body fit, BoothAvatar and the finished avatar.
+#   bodyfit/<subject>/      shared body shape + per-photo pose and camera (fit.json), fit accuracy on synthetic albums, overlay.png
 #   boothavatar/<subject>/  canonical NeRF (avatar.safetensors + .json), loss history + curves, album fit report, validation renders
 #   avatar/<subject>/       the deliverable: NeRF, 4 GT-protocol views + masks, turntable.mp4, avatar.glb, summary.png, evaluation.json
+
+
+def fit_params(wildcards):
+    """The `boothavatar.album.fit` section alone: other BoothAvatar edits do not refit."""
+    section = settings.stage_dict(config, "boothavatar", wildcards.subject)
+    return json.dumps((section.get("album") or {}).get("fit") or {}, sort_keys=True)
+
+
+rule bodyfit:
+    input:
+        prep="prep/{subject}",
+        album=synth_album,
+    output:
+        directory("bodyfit/{subject}"),
+    params:
+        cfg=fit_params,
+        body=stage_params("body"),
+        album=album,
+    log:
+        "logs/bodyfit/{subject}.log",
+    benchmark:
+        "benchmarks/bodyfit/{subject}.tsv"
+    threads: 2
+    resources:
+        mem_mb=4000,
+    shell:
+        "{PY} pfavatar.entry.bodyfit --params {params.cfg:q} --body {params.body:q} --samples {input.prep}/samples.json"
+        " --data-root . --album {params.album:q} --threads {threads} --out {output} --log {log}"
 
 
 rule boothavatar:
     input:
         prep="prep/{subject}",
+        bodyfit="bodyfit/{subject}",
         controlbooth="controlbooth/{subject}",
     output:
         directory("boothavatar/{subject}"),
@@ -25,7 +55,8 @@ rule boothavatar:
         gpu=1,
     shell:
         "{PY} pfavatar.entry.boothavatar --params {params.cfg:q} --nerf {params.nerf:q} --body {params.body:q}"
-        " --backend {params.backend:q} --samples {input.prep}/samples.json --controlbooth {input.controlbooth}"
+        " --backend {params.backend:q} --samples {input.prep}/samples.json --fit {input.bodyfit}/fit.json"
+        " --controlbooth {input.controlbooth}"
         " --data-root . --root {params.root:q} --work work/boothavatar/{wildcards.subject} --threads {threads}"
         " --out {output} --log {log}"
 

@@ -13,14 +13,20 @@ def _synth_params(wildcards):
     return json.dumps(settings.stage_dict(config, "synth", subject), sort_keys=True)
 
 
-def synth_album(wildcards):
-    """For rules that read a subject's album: the synth rule's output when that album is
-    synthetic (album under data/synth/<name>/), else nothing."""
-    path = Path(album(wildcards))
+def synth_name(subject):
+    """The synthetic album name of a subject whose album is under data/synth/<name>/, else None."""
+    path = settings.album_path(config, subject, ROOT)
     synth_root = RESULTS / "data" / "synth"
     if path.is_relative_to(synth_root) and path != synth_root:
-        return [f"data/synth/{path.relative_to(synth_root).parts[0]}"]
-    return []
+        return path.relative_to(synth_root).parts[0]
+    return None
+
+
+def synth_album(wildcards):
+    """For rules that read a subject's album: the synth rule's output when that album is
+    synthetic, else nothing."""
+    name = synth_name(wildcards.subject)
+    return [f"data/synth/{name}"] if name else []
 
 
 rule synth:

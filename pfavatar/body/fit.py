@@ -1,0 +1,454 @@
+"""Album body fit: one body shape for the whole album, a pose and a camera per photo.
+
+Fitted to each photo's OpenPose-18 keypoints and person mask, so that a photo's pixels land on
+the right points of the canonical body (BoothAvatar's album term) and downstream stages can
+pose the avatar like the photos.
+
+Stages, all batched over the album's photos in one Adam loop each:
+
+1. camera only, from `yaw_starts` facing hypotheses per photo (the facing direction is
+   ambiguous in 2D), on the keypoints;
+2. camera + body pose, on the keypoints; the best hypothesis per photo is kept;
+3. `shape_rounds` rounds of camera + pose + the shared shape, on keypoints and silhouettes.
+   The shape enters through a local linearisation of the body model (finite differences of
+   the canonical vertices, joints and keypoints per shape parameter), rebuilt around the new
+   shape after each round: exact to first order and cheap, for any backend.
+
+The silhouette term is a two-sided chamfer in pixels, differentiable without a rasterizer:
+projected body vertices outside the mask pay their distance to it (a distance transform),
+mask contour pixels pay their distance to the nearest projected vertex. Pixels beyond the
+image border are unknown (truncated photos), and both sides are robust (Geman-McClure) so an
+occluder costs a bounded amount. Losses are in units of the person's 2D size.
+
+Joints that are not fitted keep the canonical rotation, so their transform equals their
+parent's: skinning weights are collapsed onto the fitted joints and their ancestors, which is
+exact and keeps the kinematic chain short.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import cv2
+import numpy as np
+import torch
+
+from pfavatar.body import kinematics as kin
+from pfavatar.body.camera import Camera, look_at, orbit_eye
+from pfavatar.body.model import NUM_BODY_KP, Body, BodyModel, CanonicalPose, Pose
+from pfavatar.body.render import rasterize
+
+log = logging.getLogger(__name__)
+
+# Joints whose rotations are fitted (semantic names, see pfavatar.body.model.SEMANTIC_JOINTS).
+# The pelvis is left out: its rotation is the camera's.
+FIT_JOINTS = (
+    "spine1", "spine2", "spine3", "neck", "head", "l_collar", "l_shoulder", "l_elbow", "l_wrist",
+    "r_collar", "r_shoulder", "r_elbow", "r_wrist", "l_hip", "l_knee", "l_ankle", "r_hip", "r_knee", "r_ankle",
+)
+
+
+@dataclass(frozen=True)
+class FitConfig:
+    """Album body fit: shared shape + per-photo pose and camera."""
+
+    source: Literal["fitted", "ground_truth"] = "fitted"  # ground_truth: a synthetic album's true poses/cameras/shape (the oracle)
+    fov_deg: float = 50.0  # vertical field of view assumed when a photo gives no focal length (degrees)
+    yaw_starts: int = 4  # facing hypotheses per photo (evenly spaced)
+    global_iters: int = 60  # Adam iterations on the camera only
+    pose_iters: int = 150  # then on camera + body pose (keypoints)
+    refine_iters: int = 120  # per refinement round: camera + pose (+ shape) on keypoints and silhouettes
+    refine_rounds: int = 2  # refinement rounds (the linearised shape model is rebuilt between rounds; 0 = keypoints only)
+    fit_shape: bool = True  # fit the shared body shape (false: keep body.shape over the typical adult)
+    lr: float = 0.03  # Adam learning rate (cosine-decayed)
+    shape_lr: float = 0.002  # Adam learning rate of the shape, in metres of mean vertex motion per step
+    pose_prior: float = 0.02  # weight of the squared pose-parameter prior
+    shape_prior: float = 0.02  # weight of the squared distance of the shape from its configured value
+    silhouette_weight: float = 1.0  # weight of the silhouette chamfer relative to the keypoint term
+    silhouette_vertices: int = 2500  # body vertices projected for the silhouette term
+    contour_points: int = 300  # mask contour pixels per photo in the silhouette term
+    mask_resolution: int = 256  # longer side at which masks are compared (px)
+    robust_scale: float = 0.3  # Geman-McClure scale of keypoint residuals, in units of the person's 2D size
+    silhouette_scale: float = 0.05  # Geman-McClure scale of silhouette distances, in units of the person's 2D size
+    min_confidence: float = 0.3  # keypoints below this confidence are ignored
+    min_keypoints: int = 6  # photos with fewer usable keypoints are not fitted
+    max_error: float = 0.05  # photos whose mean keypoint error exceeds this fraction of the person's height are dropped
+    min_silhouette_iou: float = 0.6  # photos whose fitted body overlaps the mask less than this are dropped
+    shape_step: float = 0.05  # finite-difference step of the shape linearisation
+    seed: int = 0  # seed of the vertex and contour subsets of the silhouette term
+
+    def __post_init__(self):
+        if self.yaw_starts < 1 or self.min_keypoints < 1 or self.refine_rounds < 0:
+            raise ValueError("yaw_starts >= 1, min_keypoints >= 1 and refine_rounds >= 0 are required")
+        if not 5.0 < self.fov_deg < 150.0:
+            raise ValueError(f"fov_deg must be in (5, 150), got {self.fov_deg}")
+        if self.mask_resolution < 32 or self.silhouette_vertices < 100:
+            raise ValueError("mask_resolution >= 32 and silhouette_vertices >= 100 are required")
+
+
+@dataclass
+class PhotoInput:
+    """What the fit sees of one photo: keypoints (18, 3) x, y, confidence in pixels of (width, height)."""
+
+    id: str
+    keypoints: np.ndarray
+    width: int
+    height: int
+    mask: np.ndarray | None = None  # person mask (any size, same aspect), > 0.5 = person
+    focal_px: float | None = None  # focal length in pixels at (width, height), e.g. from EXIF
+
+
+@dataclass
+class PhotoFit:
+    id: str
+    pose: Pose | None  # body pose (rotations relative to the canonical pose); None when not fitted
+    camera: Camera | None  # at the photo's (width, height)
+    keypoint_error: float = float("nan")  # mean keypoint error / person height in the image
+    keypoint_error_px: float = float("nan")
+    keypoints_used: int = 0
+    silhouette_iou: float = float("nan")  # fitted body vs person mask
+    used: bool = False
+    reason: str = ""
+
+    def to_json(self, body: Body) -> dict:
+        row = {"id": self.id, "fitted": self.pose is not None, "used": self.used, "keypoints": self.keypoints_used}
+        if self.pose is not None:
+            row.update(camera=self.camera.to_json(), width=self.camera.width, height=self.camera.height,
+                       pose=self.pose.to_json(body.joint_names), keypoint_error=round(self.keypoint_error, 5),
+                       keypoint_error_px=round(self.keypoint_error_px, 3), silhouette_iou=round(self.silhouette_iou, 4))
+        if self.reason:
+            row["reason"] = self.reason
+        return row
+
+
+@dataclass
+class AlbumFit:
+    body: Body  # the fitted canonical body (shared shape)
+    photos: list[PhotoFit]
+    source: str = "fitted"
+
+    def to_json(self) -> dict:
+        return {"source": self.source, "body": self.body.to_json(), "photos": [p.to_json(self.body) for p in self.photos]}
+
+    def by_id(self) -> dict[str, PhotoFit]:
+        return {p.id: p for p in self.photos}
+
+    @classmethod
+    def from_json(cls, d: dict, model: BodyModel) -> "AlbumFit":
+        """Read back `to_json` (or a synthetic album's ground-truth record) with the body model it names."""
+        b = d["body"]
+        if b["model"] != model.name:
+            raise ValueError(f"the fit is of body model {b['model']!r}, the config asks for {model.name!r}")
+        body = model.build(b["shape"], CanonicalPose(**b["canonical"]))
+        photos = []
+        for r in d["photos"]:
+            fitted = r.get("fitted", True)
+            photos.append(PhotoFit(
+                r["id"], Pose.from_json(r["pose"], body.joint_names) if fitted else None,
+                Camera.from_json(r["camera"]) if fitted else None,
+                keypoint_error=_num(r.get("keypoint_error")), keypoint_error_px=_num(r.get("keypoint_error_px")),
+                keypoints_used=int(r.get("keypoints", 0)), silhouette_iou=_num(r.get("silhouette_iou")),
+                used=bool(r.get("used", fitted)), reason=r.get("reason", "")))
+        return cls(body, photos, d.get("source", "fitted"))
+
+
+def _num(v) -> float:
+    return float("nan") if v is None else float(v)
+
+
+def silhouette(body: Body, pose: Pose, camera: Camera) -> np.ndarray:
+    """(H, W) bool silhouette of the posed body mesh seen by `camera`."""
+    with torch.no_grad():
+        return rasterize(camera, body.pose(pose).vertices, body.faces).mask.numpy()
+
+
+def iou(a: np.ndarray, b: np.ndarray) -> float:
+    union = np.logical_or(a, b).sum()
+    return float(np.logical_and(a, b).sum() / union) if union else 0.0
+
+
+class _Rig:
+    """The body reduced to what the fit needs, differentiable in pose and (linearised) shape."""
+
+    def __init__(self, model: BodyModel, body: Body, names: list[str], cfg: FitConfig, vertex_idx: np.ndarray):
+        self.body, self.names = body, names
+        fit_idx = [body.joint_index(n) for n in FIT_JOINTS]
+        keep = set(fit_idx)
+        for j in list(keep):
+            while body.parents[j] >= 0:
+                j = body.parents[j]
+                keep.add(j)
+        self.sub = sorted(keep)
+        remap = {j: i for i, j in enumerate(self.sub)}
+        self.parents = [remap[body.parents[j]] if body.parents[j] >= 0 else -1 for j in self.sub]
+        self.fit_slots = torch.tensor([remap[j] for j in fit_idx])
+        collapse = []  # each joint -> its nearest kept ancestor (itself when kept)
+        for j in range(body.num_joints):
+            a = j
+            while a not in keep:
+                a = body.parents[a]
+            collapse.append(remap[a])
+        collapse = torch.tensor(collapse)
+        J, S = body.num_joints, len(self.sub)
+        dense = torch.zeros(len(body.vertices), J).scatter_add_(1, body.skin_indices, body.skin_weights)
+        to_sub = torch.zeros(J, S).index_put_((torch.arange(J), collapse), torch.ones(J), accumulate=True)
+        kpv, kpj = body.kp_vertex[:NUM_BODY_KP], body.kp_joint[:NUM_BODY_KP]
+        A_kp = (kpv @ dense + kpj) @ to_sub
+        self.A_kp = (A_kp / A_kp.sum(1, keepdim=True).clamp(min=1e-8)).double()
+        self.vidx = torch.as_tensor(vertex_idx)
+        self.A_v = (dense[self.vidx] @ to_sub).double()
+        self.base_shape = dict(body.shape)
+        # linearisation around the current shape: value + J @ delta
+        geo = self._geometry(body)
+        grads = []
+        for n in names:
+            s = dict(self.base_shape)
+            step = cfg.shape_step if s[n] + cfg.shape_step <= 1.0 else -cfg.shape_step
+            s[n] = s[n] + step
+            g = self._geometry(model.build(s, body.canonical_pose))
+            grads.append([(gi - g0) / step for gi, g0 in zip(g, geo)])
+        self.geo = geo
+        self.jac = [torch.stack([g[k] for g in grads]) if grads else None for k in range(3)]  # (P, N, 3) each
+
+    def _geometry(self, body: Body) -> list[torch.Tensor]:
+        kp, _ = body.keypoints()
+        return [body.vertices[self.vidx].double(), body.joints[self.sub].double(), kp.double()]
+
+    def canonical(self, delta: torch.Tensor | None) -> list[torch.Tensor]:
+        if delta is None or self.jac[0] is None:
+            return self.geo
+        return [g + torch.einsum("p,pnc->nc", delta, j) for g, j in zip(self.geo, self.jac)]
+
+    def posed(self, pose: torch.Tensor, delta: torch.Tensor | None = None, with_vertices: bool = True):
+        """pose (B, 3 * len(FIT_JOINTS)) -> (keypoints (B, 18, 3), vertices (B, Nv, 3) or None)."""
+        verts, heads, kp = self.canonical(delta)
+        B = pose.shape[0]
+        rot = torch.zeros(B, len(self.sub), 3, dtype=pose.dtype).index_copy(1, self.fit_slots, pose.view(B, -1, 3))
+        G = kin.forward_kinematics(rot, torch.zeros(B, 3, dtype=pose.dtype), heads, self.parents)
+        T_kp = torch.einsum("kj,bjmn->bkmn", self.A_kp, G)
+        kp_posed = (T_kp[..., :3, :3] @ kp[None, ..., None])[..., 0] + T_kp[..., :3, 3]
+        if not with_vertices:
+            return kp_posed, None
+        T_v = torch.einsum("vj,bjmn->bvmn", self.A_v, G)
+        return kp_posed, (T_v[..., :3, :3] @ verts[None, ..., None])[..., 0] + T_v[..., :3, 3]
+
+    def to_pose(self, vector: np.ndarray) -> Pose:
+        rot = torch.zeros(self.body.num_joints, 3)
+        idx = torch.tensor([self.body.joint_index(n) for n in FIT_JOINTS])
+        return Pose(rot.index_copy(0, idx, torch.as_tensor(vector, dtype=torch.float32).view(-1, 3)), torch.zeros(3))
+
+
+def _rodrigues(v: torch.Tensor) -> torch.Tensor:
+    return kin.rotvec_to_matrix(v)
+
+
+def _gm(r2: torch.Tensor, scale: float) -> torch.Tensor:
+    """Geman-McClure of squared residuals r2, scaled so it behaves like r2 near zero."""
+    s2 = scale * scale
+    return r2 * s2 / (r2 + s2)
+
+
+class _Silhouettes:
+    """Per-photo silhouette targets at the mask resolution: outside-distance maps and contour points."""
+
+    def __init__(self, photos: list[PhotoInput], cfg: FitConfig, rng: np.random.Generator):
+        self.maps, self.contours, self.scales, self.present = [], [], [], []
+        for p in photos:
+            scale = cfg.mask_resolution / max(p.width, p.height)
+            self.scales.append(scale)
+            if p.mask is None:
+                self.present.append(False)
+                self.maps.append(torch.zeros(1, 1, 2, 2, dtype=torch.float64))
+                self.contours.append(torch.zeros(0, 2, dtype=torch.float64))
+                continue
+            W, H = max(8, round(p.width * scale)), max(8, round(p.height * scale))
+            m = (cv2.resize(np.asarray(p.mask, np.float32), (W, H), interpolation=cv2.INTER_AREA) > 0.5).astype(np.uint8)
+            dist = cv2.distanceTransform(1 - m, cv2.DIST_L2, 5).astype(np.float64)
+            self.maps.append(torch.from_numpy(dist)[None, None])
+            cnts, _ = cv2.findContours(m, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+            pts = np.concatenate([c[:, 0] for c in cnts]) if cnts else np.zeros((0, 2), int)
+            inner = (pts[:, 0] > 1) & (pts[:, 1] > 1) & (pts[:, 0] < W - 2) & (pts[:, 1] < H - 2)  # the frame is no contour
+            pts = pts[inner]
+            if len(pts) > cfg.contour_points:
+                pts = pts[rng.choice(len(pts), cfg.contour_points, replace=False)]
+            self.contours.append(torch.from_numpy(pts.astype(np.float64) + 0.5))
+            self.present.append(bool(m.any()))
+
+    def loss(self, b: int, pix: torch.Tensor, size2d: float, scale: float) -> torch.Tensor:
+        """Chamfer of projected vertices `pix` (N, 2, photo pixels) against photo b's mask."""
+        if not self.present[b]:
+            return pix.sum() * 0
+        s = self.scales[b]
+        q = pix * s
+        dmap = self.maps[b]
+        H, W = dmap.shape[-2:]
+        grid = torch.stack([q[:, 0] / W * 2 - 1, q[:, 1] / H * 2 - 1], -1)[None, None]
+        outside = torch.nn.functional.grid_sample(dmap, grid, align_corners=False, padding_mode="zeros")[0, 0, 0]
+        inside_img = (q[:, 0] >= 0) & (q[:, 1] >= 0) & (q[:, 0] < W) & (q[:, 1] < H)
+        norm = size2d * s
+        term = _gm((outside / norm).square(), scale)[inside_img].mean() if inside_img.any() else pix.sum() * 0
+        c = self.contours[b]
+        if len(c):
+            d2 = torch.cdist(c, q).amin(1).square() / norm**2
+            term = term + _gm(d2, scale).mean()
+        return term
+
+
+def fit_album(model: BodyModel, shape: dict[str, float], canonical: CanonicalPose, photos: list[PhotoInput],
+              cfg: FitConfig, class_word: str = "") -> AlbumFit:
+    """Fit the shared shape and every photo's pose and camera. The fit starts from, and its
+    prior is centred on, `shape` over the model's typical adult of `class_word`."""
+    body = model.build({**model.typical_shape(class_word), **shape}, canonical)
+    names = [n for n in model.shape_names() if n in body.shape] if cfg.fit_shape and cfg.refine_rounds else []
+    rng = np.random.default_rng(cfg.seed)
+    vidx = np.sort(rng.choice(len(body.vertices), min(cfg.silhouette_vertices, len(body.vertices)), replace=False))
+    rig = _Rig(model, body, names, cfg, vidx)
+    usable = [i for i, p in enumerate(photos) if int((np.asarray(p.keypoints)[:, 2] >= cfg.min_confidence).sum()) >= cfg.min_keypoints]
+    out = [PhotoFit(p.id, None, None, reason="too few keypoints") for p in photos]
+    if not usable:
+        return AlbumFit(body, out)
+    sel = [photos[i] for i in usable]
+    S, N = cfg.yaw_starts, len(sel)
+    kp_all = torch.tensor(np.stack([p.keypoints for p in sel]), dtype=torch.float64)
+    conf_all = torch.where(kp_all[..., 2] >= cfg.min_confidence, kp_all[..., 2], torch.zeros_like(kp_all[..., 2]))
+    wh = torch.tensor([(p.width, p.height) for p in sel], dtype=torch.float64)
+    f = torch.tensor([p.focal_px if p.focal_px else 0.5 * p.height / math.tan(math.radians(cfg.fov_deg) / 2) for p in sel],
+                     dtype=torch.float64)
+    with torch.no_grad():
+        canon_kp = rig.canonical(None)[2]
+    centre = canon_kp.mean(0).numpy()
+
+    # ---- stages 1-2: keypoints, all hypotheses ----
+    rep = lambda t: t.repeat_interleave(S, 0)  # noqa: E731
+    kp, conf, whB, fB = rep(kp_all), rep(conf_all), rep(wh), rep(f)
+    rot0, trans0, size2d = [], [], []
+    for b in range(N * S):
+        vis = conf[b] > 0
+        pts2, pts3 = kp[b, vis, :2], canon_kp[vis]
+        ext2 = float((pts2.max(0).values - pts2.min(0).values).norm())
+        ext3 = float((pts3.max(0).values - pts3.min(0).values).norm())
+        dist = float(fB[b]) * ext3 / max(ext2, 1.0)
+        w2c = look_at(orbit_eye(360.0 * (b % S) / S, 0.0, dist, centre), centre)
+        c2 = pts2.mean(0).numpy()
+        w2c[0, 3] += (c2[0] - float(whB[b, 0]) / 2) * dist / float(fB[b])
+        w2c[1, 3] += (c2[1] - float(whB[b, 1]) / 2) * dist / float(fB[b])
+        rot0.append(w2c[:3, :3])
+        trans0.append(w2c[:3, 3])
+        size2d.append(max(float(pts2[:, 1].max() - pts2[:, 1].min()), ext2 * 0.5, 1.0))
+    rot0 = torch.tensor(np.stack(rot0))
+    trans = torch.tensor(np.stack(trans0), requires_grad=True)
+    drot = torch.zeros(N * S, 3, dtype=torch.float64, requires_grad=True)
+    pose = torch.zeros(N * S, 3 * len(FIT_JOINTS), dtype=torch.float64, requires_grad=True)
+    size2d = torch.tensor(size2d, dtype=torch.float64)
+
+    def project(pts, R, t, fb, whb):
+        cam = pts @ R.transpose(1, 2) + t[:, None]
+        z = cam[..., 2].clamp(min=1e-3)
+        return cam[..., :2] / z[..., None] * fb[:, None, None] + whb[:, None] / 2
+
+    def kp_loss(kp_pix, kp_t, conf_t, size_t):
+        r2 = ((kp_pix - kp_t[..., :2]).norm(dim=-1) / size_t[:, None]).square()
+        return (conf_t * _gm(r2, cfg.robust_scale)).sum(1) / conf_t.sum(1).clamp(min=1e-6)
+
+    def stage_loss(with_pose: bool):
+        j, _ = rig.posed(pose, with_vertices=False)
+        per = kp_loss(project(j, _rodrigues(drot) @ rot0, trans, fB, whB), kp, conf, size2d)
+        if with_pose:
+            per = per + cfg.pose_prior * 1e-2 * pose.square().sum(1)
+        return per
+
+    for params, iters, with_pose in (([drot, trans], cfg.global_iters, False), ([drot, trans, pose], cfg.pose_iters, True)):
+        _adam(params, cfg.lr, iters, lambda: stage_loss(with_pose).sum())
+    with torch.no_grad():
+        best = stage_loss(True).view(N, S).argmin(1)
+    pick = torch.arange(N) * S + best
+    R_best = (_rodrigues(drot) @ rot0)[pick].detach()
+    trans = trans[pick].detach().clone().requires_grad_(True)
+    pose = pose[pick].detach().clone().requires_grad_(True)
+    size2d = size2d[pick]
+    drot = torch.zeros(N, 3, dtype=torch.float64, requires_grad=True)
+
+    # ---- stage 3: shape + silhouettes ----
+    sils = _Silhouettes(sel, cfg, rng)
+    shape = dict(body.shape)
+    prior_centre = torch.tensor([shape[n] for n in names], dtype=torch.float64)  # the starting shape is the prior
+    lo = torch.tensor([model.shape_range(n)[0] for n in names], dtype=torch.float64)
+    hi = torch.tensor([model.shape_range(n)[1] for n in names], dtype=torch.float64)
+    for rnd in range(cfg.refine_rounds):
+        if rnd > 0:
+            body = model.build(shape, body.canonical_pose)
+            rig = _Rig(model, body, names, cfg, vidx)
+        base = torch.tensor([shape[n] for n in names], dtype=torch.float64)
+        # optimise in metres of mean vertex motion: parameters differ in effect by 100x
+        sens = rig.jac[0].norm(dim=-1).mean(1).clamp(min=0.05) if names else torch.ones(0, dtype=torch.float64)
+        z = torch.zeros(len(names), dtype=torch.float64, requires_grad=True)
+
+        def full_loss():
+            value = torch.minimum(torch.maximum(base + z / sens, lo), hi)
+            j, v = rig.posed(pose, value - base if names else None)
+            R = _rodrigues(drot) @ R_best
+            per = kp_loss(project(j, R, trans, f, wh), kp_all, conf_all, size2d)
+            per = per + cfg.pose_prior * 1e-2 * pose.square().sum(1)
+            vpix = project(v, R, trans, f, wh)
+            sil = torch.stack([sils.loss(b, vpix[b], float(size2d[b]), cfg.silhouette_scale) for b in range(N)])
+            total = (per + cfg.silhouette_weight * sil).sum()
+            return total + N * cfg.shape_prior * (value - prior_centre).square().sum()
+
+        _adam([drot, trans, pose], cfg.lr * 0.5, cfg.refine_iters, full_loss, extra=([z], cfg.shape_lr))
+        new = torch.minimum(torch.maximum(base + z.detach() / sens, lo), hi)
+        shape.update({n: float(v) for n, v in zip(names, new)})
+        log.info("refinement round %d: shape %s", rnd + 1, {n: round(shape[n], 3) for n in names})
+        R_best = (_rodrigues(drot) @ R_best).detach()  # keep the camera rotation found so far
+        drot = torch.zeros(N, 3, dtype=torch.float64, requires_grad=True)
+    if names:
+        body = model.build(shape, body.canonical_pose)
+        rig = _Rig(model, body, [], cfg, vidx)
+
+    # ---- report ----
+    with torch.no_grad():
+        R = _rodrigues(drot) @ R_best
+        j, _ = rig.posed(pose, with_vertices=False)
+        err_px = (project(j, R, trans, f, wh) - kp_all[..., :2]).norm(dim=-1)
+    for n, i in enumerate(usable):
+        p = photos[i]
+        w = conf_all[n]
+        e_px = float((err_px[n] * w).sum() / w.sum())
+        rel = e_px / float(size2d[n])
+        w2c = np.eye(4)
+        w2c[:3, :3] = R[n].numpy()
+        w2c[:3, 3] = trans[n].detach().numpy()
+        cam = Camera(K=torch.tensor([[float(f[n]), 0, p.width / 2], [0, float(f[n]), p.height / 2], [0, 0, 1]], dtype=torch.float32),
+                     w2c=torch.as_tensor(w2c, dtype=torch.float32), width=p.width, height=p.height)
+        fit = PhotoFit(p.id, rig.to_pose(pose[n].detach().numpy()), cam, rel, e_px, int((w > 0).sum()))
+        if p.mask is not None:
+            small = cam.resized(*_mask_size(p, cfg))
+            m = cv2.resize(np.asarray(p.mask, np.float32), (small.width, small.height), interpolation=cv2.INTER_AREA) > 0.5
+            fit.silhouette_iou = iou(silhouette(body, fit.pose, small), m)
+        if rel > cfg.max_error:
+            fit.reason = f"keypoint fit error {rel:.3f} > max_error {cfg.max_error}"
+        elif p.mask is not None and fit.silhouette_iou < cfg.min_silhouette_iou:
+            fit.reason = f"silhouette IoU {fit.silhouette_iou:.2f} < min_silhouette_iou {cfg.min_silhouette_iou}"
+        fit.used = not fit.reason
+        out[i] = fit
+    return AlbumFit(body, out)
+
+
+def _mask_size(p: PhotoInput, cfg: FitConfig) -> tuple[int, int]:
+    s = cfg.mask_resolution / max(p.width, p.height)
+    return max(8, round(p.width * s)), max(8, round(p.height * s))
+
+
+def _adam(params, lr: float, iters: int, loss_fn, extra: tuple[list, float] | None = None) -> None:
+    groups = [{"params": params, "lr": lr}]
+    if extra is not None:
+        groups.append({"params": extra[0], "lr": extra[1]})
+    opt = torch.optim.Adam(groups)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, max(1, iters), eta_min=0.02 * lr)
+    for _ in range(iters):
+        opt.zero_grad()
+        loss_fn().backward()
+        opt.step()
+        sched.step()

@@ -1,0 +1,125 @@
+"""Rule `bodyfit`: the album body fit -> bodyfit/<subject>/.
+
+fit.json (the fitted body shape and, per photo, pose, camera, keypoint error, silhouette IoU,
+used or why not; `pfavatar.body.fit.AlbumFit.from_json` reads it back), fit_accuracy.json
+(against a synthetic album's ground truth, when there is one), overlay.png (each photo with
+its mask outline in green and the fitted body's in red) and manifest.json. With
+`source: ground_truth` the true poses, cameras and shape of a synthetic album are written
+instead (the oracle that separates fitting error from fusion error).
+"""
+
+import json
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from pfavatar.body.config import BodyConfig, body_model
+from pfavatar.body.fit import AlbumFit, FitConfig, PhotoInput, fit_album, silhouette
+from pfavatar.config import from_dict
+from pfavatar.entry import common
+from pfavatar.errors import ConfigError, InputError
+from pfavatar.io.atomic import atomic_dir, write_json
+
+
+def synthetic_root(album: Path) -> Path | None:
+    """The synthetic album folder (holding gt/) of an album's images folder, if it is one."""
+    root = Path(album).parent
+    return root if (root / "gt" / "photos.json").is_file() else None
+
+
+def read_photos(samples: dict, data_root: Path) -> list[PhotoInput]:
+    photos = []
+    for s in samples["samples"]:
+        if s.get("kind", "photo") != "photo":
+            continue
+        kp_path = data_root / s["keypoints"]
+        try:
+            kp = np.asarray(json.loads(kp_path.read_text())["body"], dtype=np.float64).reshape(18, 3)
+        except (OSError, ValueError, KeyError) as exc:
+            raise InputError(f"{kp_path}: not an OpenPose-18 keypoint file ({exc})") from None
+        mask = cv2.imread(str(data_root / s["mask"]), cv2.IMREAD_GRAYSCALE)
+        if mask is None:
+            raise InputError(f"{data_root / s['mask']}: cannot read the person mask")
+        photos.append(PhotoInput(s["id"], kp, int(s["width"]), int(s["height"]), mask.astype(np.float32) / 255.0))
+    return photos
+
+
+def overlay(fit: AlbumFit, photos: list[PhotoInput], samples: dict, data_root: Path, height: int = 256) -> np.ndarray:
+    """Contact sheet: photo, mask outline (green), fitted body outline (red), id and IoU."""
+    by_id = fit.by_id()
+    paths = {s["id"]: data_root / s["image"] for s in samples["samples"]}
+    tiles = []
+    for p in photos:
+        img = cv2.imread(str(paths[p.id]), cv2.IMREAD_COLOR)
+        scale = height / img.shape[0]
+        img = cv2.resize(img, (max(1, round(img.shape[1] * scale)), height), interpolation=cv2.INTER_AREA)
+        m = (cv2.resize(p.mask, (img.shape[1], height)) > 0.5).astype(np.uint8)
+        cnts, _ = cv2.findContours(m, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+        cv2.drawContours(img, cnts, -1, (0, 200, 0), 1)
+        f = by_id.get(p.id)
+        text = f"{p.id} not fitted"
+        if f is not None and f.pose is not None:
+            sil = silhouette(fit.body, f.pose, f.camera.resized(img.shape[1], height)).astype(np.uint8)
+            cnts, _ = cv2.findContours(sil, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+            cv2.drawContours(img, cnts, -1, (0, 0, 230), 1)
+            text = f"{p.id} IoU {f.silhouette_iou:.2f}" + ("" if f.used else " dropped")
+        cv2.putText(img, text, (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (255, 255, 255), 1, cv2.LINE_AA)
+        tiles.append(img)
+    cols = 6
+    w = max(t.shape[1] for t in tiles)
+    rows = [np.concatenate([cv2.copyMakeBorder(t, 0, 0, 0, w - t.shape[1], cv2.BORDER_CONSTANT, value=(255, 255, 255))
+                            for t in tiles[i:i + cols]] + [np.full((height, w, 3), 255, np.uint8)] * (cols - len(tiles[i:i + cols])), 1)
+            for i in range(0, len(tiles), cols)]
+    return np.concatenate(rows, 0)
+
+
+def main(argv=None):
+    p = common.parser(__doc__, threads=0)
+    p.add_argument("--body", required=True, help="resolved `body` config as JSON")
+    p.add_argument("--samples", required=True, help="prep/<subject>/samples.json")
+    p.add_argument("--data-root", default=".", help="folder the samples.json paths are relative to (results/)")
+    p.add_argument("--album", required=True, help="the album folder (a synthetic album has ../gt)")
+    p.add_argument("--out", required=True)
+    args = p.parse_args(argv)
+    common.start(args)
+    cfg = common.parse_params(FitConfig, args.params, "boothavatar.album.fit")
+    body_cfg = from_dict(BodyConfig, json.loads(args.body), prefix="body")
+    started = time.time()
+    data_root = Path(args.data_root)
+    samples = json.loads(Path(args.samples).read_text())
+    photos = read_photos(samples, data_root)
+    model = body_model(body_cfg)
+    gt_root = synthetic_root(Path(args.album))
+    if cfg.source == "ground_truth":
+        if gt_root is None:
+            raise ConfigError(f"boothavatar.album.fit.source: ground_truth needs a synthetic album with ground truth; "
+                              f"{args.album} has none (use source: fitted)")
+        from pfavatar.synth.album import ground_truth_fit
+
+        fit = AlbumFit.from_json(ground_truth_fit(gt_root, [p.id for p in photos]), model)
+    else:
+        fit = fit_album(model, dict(body_cfg.shape), body_cfg.canonical, photos, cfg, class_word=samples.get("class_word", ""))
+    for f in fit.photos:
+        common.log.info("photo %s: keypoint error %.3f, silhouette IoU %.2f, %s", f.id, f.keypoint_error,
+                        f.silhouette_iou, "used" if f.used else f"dropped ({f.reason})")
+    accuracy = None
+    if gt_root is not None and body_cfg.model == "anny":
+        from pfavatar.evaluate.fit_accuracy import fit_accuracy
+
+        accuracy = fit_accuracy(fit.to_json(), gt_root)
+        common.log.info("fit accuracy: %s", accuracy["mean"])
+    with atomic_dir(args.out) as tmp:
+        write_json(tmp / "fit.json", fit.to_json())
+        if accuracy is not None:
+            write_json(tmp / "fit_accuracy.json", accuracy)
+        cv2.imwrite(str(tmp / "overlay.png"), overlay(fit, photos, samples, data_root))
+        write_json(tmp / "manifest.json", common.manifest(
+            "bodyfit", cfg, cfg.seed, started, body=json.loads(args.body), shape=fit.body.shape,
+            photos_used=sum(f.used for f in fit.photos), photos=len(fit.photos),
+            accuracy=accuracy["mean"] if accuracy else None))
+
+
+if __name__ == "__main__":
+    common.run(main)

@@ -1,0 +1,131 @@
+"""How close an album body fit (bodyfit/<subject>/fit.json) is to a synthetic album's ground truth.
+
+The avatar's quality hinges on the per-photo body pose and camera the album term is fitted
+with, and image metrics on the finished avatar cannot tell a bad fit from a bad field; on a
+synthetic album the true body, poses and cameras are known, so the fit is scored directly:
+
+- `pa_mpjpe_mm`: OpenPose-18 error after a similarity (Procrustes) alignment: the articulation
+  alone, blind to the global placement and to the depth/scale ambiguity of one photo;
+- `mpjpe_mm`: hip-centred error in each one's camera frame: articulation plus orientation;
+- `rotation_error_deg`: the body's global orientation seen from the camera, fitted vs true;
+- `silhouette_iou`: the fitted body through the fitted camera against the true full silhouette
+  (what the album term's rays see);
+- `shape_vertex_error_mm`: canonical (A-pose) vertex distance, fitted vs true shape.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from pfavatar.body.anny_model import AnnyModel
+from pfavatar.body.camera import Camera
+from pfavatar.body.model import Body, CanonicalPose, Pose
+from pfavatar.body.render import render_mesh
+from pfavatar.synth.album import photo_pose
+
+PHOTO_METRICS = ("pa_mpjpe_mm", "mpjpe_mm", "rotation_error_deg", "silhouette_iou")
+HIPS = (8, 11)  # OpenPose-18 right and left hip: their midpoint is the root of MPJPE
+
+
+def procrustes_align(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
+    """`src` (N, 3) moved by the similarity (scale, rotation, translation) that best fits it to
+    `dst` in least squares (Umeyama 1991; reflections excluded)."""
+    mu_s, mu_d = src.mean(0), dst.mean(0)
+    a, b = src - mu_s, dst - mu_d
+    U, S, Vt = np.linalg.svd(b.T @ a)
+    D = np.diag([1.0, 1.0, np.sign(np.linalg.det(U @ Vt))])
+    R = U @ D @ Vt
+    scale = float(np.trace(np.diag(S) @ D) / max((a**2).sum(), 1e-12))
+    return scale * a @ R.T + mu_d
+
+
+def rotation_angle_deg(a: np.ndarray, b: np.ndarray) -> float:
+    """Angle of the rotation taking 3x3 rotation `a` to `b`."""
+    cos = (np.trace(a.T @ b) - 1.0) / 2.0
+    return math.degrees(math.acos(float(np.clip(cos, -1.0, 1.0))))
+
+
+def silhouette_iou(body: Body, pose: Pose, camera: Camera, silhouette: np.ndarray) -> float:
+    """IoU of the posed body's coverage through `camera` (resized to the silhouette) against a
+    (H, W) bool silhouette; both thresholded at half coverage."""
+    cam = camera.resized(silhouette.shape[1], silhouette.shape[0])
+    alpha = render_mesh(cam, body.pose(pose).vertices, body.faces, light=None, supersample=2).alpha > 0.5
+    union = np.logical_or(alpha, silhouette).sum()
+    return float(np.logical_and(alpha, silhouette).sum() / union) if union else 1.0
+
+
+def _placed(body: Body, pose: Pose, camera: Camera) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """World keypoints (18, 3), hip-centred camera-frame keypoints (18, 3) and the body's global
+    orientation in the camera frame (3, 3)."""
+    posed = body.pose(pose)
+    kp = body.keypoints(posed)[0]
+    cam_kp = camera.to_camera(kp).numpy().astype(np.float64)
+    root = cam_kp[list(HIPS)].mean(0)
+    orient = camera.w2c[:3, :3] @ posed.transforms[body.joint_index("pelvis")][:3, :3]
+    return kp.numpy().astype(np.float64), cam_kp - root, orient.numpy().astype(np.float64)
+
+
+def photo_errors(fit_body: Body, fit_pose: Pose, fit_cam: Camera, true_body: Body, true_pose: Pose,
+                 true_cam: Camera, silhouette: np.ndarray) -> dict[str, float]:
+    """The per-photo figures of one fitted photo (see the module docstring)."""
+    fit_kp, fit_rel, fit_rot = _placed(fit_body, fit_pose, fit_cam)
+    true_kp, true_rel, true_rot = _placed(true_body, true_pose, true_cam)
+    return {
+        "pa_mpjpe_mm": 1000.0 * float(np.linalg.norm(procrustes_align(fit_kp, true_kp) - true_kp, axis=1).mean()),
+        "mpjpe_mm": 1000.0 * float(np.linalg.norm(fit_rel - true_rel, axis=1).mean()),
+        "rotation_error_deg": rotation_angle_deg(fit_rot, true_rot),
+        "silhouette_iou": silhouette_iou(fit_body, fit_pose, fit_cam, silhouette),
+    }
+
+
+def shape_vertex_error_mm(fitted: Body, true: Body) -> float:
+    """Mean canonical vertex distance; the two bodies must share a topology."""
+    if fitted.vertices.shape != true.vertices.shape:
+        raise ValueError(f"fitted body ({fitted.name}, {len(fitted.vertices)} vertices) and true body "
+                         f"({true.name}, {len(true.vertices)} vertices) do not share a topology")
+    return 1000.0 * float((fitted.vertices - true.vertices).norm(dim=-1).mean())
+
+
+def fit_accuracy(fit: dict, album_dir: Path) -> dict:
+    """Score a fit dict (bodyfit's fit.json) against the synthetic album `album_dir`.
+
+    Returns {"photos": [{"id", *PHOTO_METRICS, "used"}], "mean": {*PHOTO_METRICS (None without a fitted
+    photo), "shape_vertex_error_mm", "photos_fitted", "photos_used", "photos_unfitted"}}."""
+    album_dir = Path(album_dir)
+    if fit["body"].get("model", "anny") != "anny":
+        raise ValueError(f"only Anny fits can be scored against a synthetic album, got {fit['body']['model']!r}")
+    bodies: dict[str, Body] = {}
+
+    def body_of(spec: dict) -> Body:
+        """Built once per shape and canonical pose (a ground-truth fit shares the true body)."""
+        key = json.dumps({"shape": spec["shape"], "canonical": spec["canonical"]}, sort_keys=True)
+        if key not in bodies:
+            bodies[key] = AnnyModel().build(spec["shape"], CanonicalPose(**spec["canonical"]))
+        return bodies[key]
+
+    true_body = body_of(json.loads((album_dir / "gt" / "subject.json").read_text())["body"])
+    truth = photo_pose(album_dir, true_body)
+    fit_body = body_of(fit["body"])
+    rows = []
+    unfitted = 0
+    for photo in fit["photos"]:
+        if not photo.get("fitted"):
+            unfitted += 1
+            continue
+        if photo["id"] not in truth:
+            raise ValueError(f"photo {photo['id']!r} is not in the synthetic album {album_dir}")
+        true_pose, true_cam = truth[photo["id"]]
+        sil = cv2.imread(str(album_dir / "gt" / "silhouettes" / f"{photo['id']}.png"), cv2.IMREAD_GRAYSCALE) > 127
+        pose = Pose.from_json(photo["pose"], fit_body.joint_names)
+        row = photo_errors(fit_body, pose, Camera.from_json(photo["camera"]), true_body, true_pose, true_cam, sil)
+        rows.append({"id": photo["id"], **row, "used": bool(photo.get("used"))})
+    mean: dict[str, float | int | None] = {
+        k: float(np.mean([r[k] for r in rows])) if rows else None for k in PHOTO_METRICS}
+    mean["shape_vertex_error_mm"] = shape_vertex_error_mm(fit_body, true_body)
+    mean.update(photos_fitted=len(rows), photos_used=sum(r["used"] for r in rows), photos_unfitted=unfitted)
+    return {"photos": rows, "mean": mean}

@@ -1,0 +1,60 @@
+"""The album body fit recovers a known pose, camera and shape from its own keypoints and masks."""
+
+import numpy as np
+import pytest
+
+from pfavatar.body.anny_model import AnnyModel
+from pfavatar.body.camera import Camera
+from pfavatar.body.fit import FitConfig, PhotoInput, fit_album, silhouette
+from pfavatar.body.skeleton import project_keypoints
+from pfavatar.evaluate.fit_accuracy import photo_errors, shape_vertex_error_mm
+
+FAST = FitConfig(global_iters=40, pose_iters=100, refine_iters=60, refine_rounds=1)
+
+
+@pytest.fixture(scope="module")
+def scene():
+    model = AnnyModel()
+    true = model.build({**model.typical_shape("woman"), "height": 0.3, "proportions": 0.65})
+    poses = [
+        true.make_pose({"l_shoulder": [0, 0, -0.5], "r_elbow": [0, 0, 0.8], "r_hip": [-0.3, 0, 0]}),
+        true.make_pose({"l_knee": [0.6, 0, 0], "l_hip": [-0.4, 0, 0], "r_shoulder": [0, 0, 0.4]}),
+        true.make_pose({"spine2": [0.15, 0.2, 0], "l_elbow": [0, 0.7, 0], "pelvis": [0, 0.5, 0]}),
+    ]
+    cams = [Camera.orbit(az, 8, 3.0, 50, 192, 256, target=(0, 0.85, 0)) for az in (10, 70, -35)]
+    photos = []
+    for i, (pose, cam) in enumerate(zip(poses, cams)):
+        posed = true.pose(pose)
+        kp = project_keypoints(true, cam, posed).body
+        photos.append(PhotoInput(f"p{i}", np.asarray(kp, np.float64), 192, 256, silhouette(true, pose, cam).astype(np.float32)))
+    return model, true, poses, cams, photos
+
+
+def test_fit_recovers_pose_camera_and_silhouette(scene):
+    model, true, poses, cams, photos = scene
+    photos = photos + [PhotoInput("empty", np.zeros((18, 3)), 192, 256)]
+    fit = fit_album(model, {}, true.canonical_pose, photos, FAST, class_word="woman")
+    assert fit.photos[-1].pose is None and not fit.photos[-1].used and "keypoints" in fit.photos[-1].reason
+    for f, pose, cam in zip(fit.photos, poses, cams):
+        assert f.used, f.reason
+        assert f.keypoint_error < 0.02 and f.silhouette_iou > 0.9, (f.id, f.keypoint_error, f.silhouette_iou)
+        e = photo_errors(fit.body, f.pose, f.camera, true, pose, cam, silhouette(true, pose, cam))
+        assert e["pa_mpjpe_mm"] < 40 and e["rotation_error_deg"] < 10, (f.id, e)
+    start = model.build(model.typical_shape("woman"), true.canonical_pose)
+    # absolute scale is not observable (a taller body farther away looks the same): the shape
+    # must not drift from the start where the photos say nothing
+    assert shape_vertex_error_mm(fit.body, true) < shape_vertex_error_mm(start, true) + 3
+
+
+def test_fit_json_round_trip(scene, tmp_path):
+    from pfavatar.body.fit import AlbumFit
+
+    model, true, _, _, photos = scene
+    fit = fit_album(model, {}, true.canonical_pose, photos[:1],
+                    FitConfig(global_iters=5, pose_iters=5, refine_rounds=0), class_word="woman")
+    back = AlbumFit.from_json(fit.to_json(), model)
+    assert back.body.shape == fit.body.shape
+    f0, f1 = fit.photos[0], back.photos[0]
+    assert np.allclose(f0.camera.w2c.numpy(), f1.camera.w2c.numpy(), atol=1e-5)
+    assert np.allclose(f0.pose.rotvecs.numpy(), f1.pose.rotvecs.numpy(), atol=1e-5)
+    assert f0.used == f1.used

@@ -1,0 +1,90 @@
+"""fit_accuracy on a tiny synthetic album: the ground truth scores zero, known perturbations score what they should."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from pfavatar.body.kinematics import rotvec_to_matrix
+from pfavatar.evaluate.fit_accuracy import fit_accuracy, procrustes_align
+from pfavatar.synth.album import ground_truth_fit
+from pfavatar.synth.config import SynthConfig
+
+SMALL = SynthConfig(n_photos=2, width=96, height=128, gt_size=64, texture_size=128, supersample=1,
+                    occluder_probability=0.0, framing=(1.0, 0.0, 0.0, 0.0))
+IDS = ["img_0001", "img_0002"]
+
+
+@pytest.fixture(scope="module")
+def album(tmp_path_factory):
+    from pfavatar.synth.album import generate
+
+    out = tmp_path_factory.mktemp("fit_album") / "fa"
+    out.mkdir()
+    generate(SMALL, "fa", out)
+    return out
+
+
+@pytest.fixture(scope="module")
+def truth(album):
+    return fit_accuracy(ground_truth_fit(album, IDS), album)
+
+
+def _rot(axis, deg):
+    return rotvec_to_matrix(torch.tensor(axis, dtype=torch.float32) * math.radians(deg)).numpy()
+
+
+def test_procrustes_removes_similarity():
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=(18, 3))
+    y = 1.3 * x @ _rot([0.3, 0.9, 0.1], 40).T + [0.5, -1.0, 2.0]
+    assert np.abs(procrustes_align(x, y) - y).max() < 1e-5
+
+
+def test_ground_truth_scores_zero(truth):
+    m = truth["mean"]
+    assert [r["id"] for r in truth["photos"]] == IDS
+    assert m["pa_mpjpe_mm"] < 1e-2 and m["mpjpe_mm"] < 1e-2 and m["rotation_error_deg"] < 0.1
+    assert m["shape_vertex_error_mm"] == 0.0 and m["silhouette_iou"] > 0.95
+    assert (m["photos_fitted"], m["photos_used"], m["photos_unfitted"]) == (2, 2, 0)
+
+
+def test_camera_rotation_is_a_global_orientation_error(album, truth):
+    fit = ground_truth_fit(album, IDS)
+    for p in fit["photos"]:
+        w2c = np.array(p["camera"]["w2c"])
+        w2c[:3] = _rot([0.0, 0.0, 1.0], 10.0) @ w2c[:3]  # roll the camera 10 degrees about its axis
+        p["camera"]["w2c"] = w2c.tolist()
+    m = fit_accuracy(fit, album)["mean"]
+    assert m["rotation_error_deg"] == pytest.approx(10.0, abs=0.05)
+    assert m["pa_mpjpe_mm"] < 1e-2  # the world keypoints did not move
+    assert m["mpjpe_mm"] > 20.0 and m["silhouette_iou"] < truth["mean"]["silhouette_iou"]
+
+
+def test_translation_moves_only_the_silhouette(album, truth):
+    fit = ground_truth_fit(album, IDS)
+    for p in fit["photos"]:
+        p["pose"]["translation"] = (np.array(p["pose"]["translation"]) + [0.15, 0.0, 0.0]).tolist()
+    m = fit_accuracy(fit, album)["mean"]
+    assert m["pa_mpjpe_mm"] < 1e-2 and m["mpjpe_mm"] < 1e-2 and m["rotation_error_deg"] < 0.1
+    assert m["silhouette_iou"] < truth["mean"]["silhouette_iou"] - 0.1
+
+
+def test_articulation_error_and_unfitted_photos(album):
+    fit = ground_truth_fit(album, IDS)
+    bent = fit["photos"][0]["pose"]["rotvecs"]
+    bent["lowerarm01.L"] = (np.array(bent.get("lowerarm01.L", [0.0, 0.0, 0.0])) + [0.0, 0.0, math.radians(60)]).tolist()
+    fit["photos"][1] = {"id": "img_0002", "width": 96, "height": 128, "fitted": False, "used": False, "reason": "too few keypoints"}
+    acc = fit_accuracy(fit, album)
+    assert [r["id"] for r in acc["photos"]] == ["img_0001"]
+    m = acc["mean"]
+    assert m["pa_mpjpe_mm"] > 5.0 and m["rotation_error_deg"] < 0.1
+    assert (m["photos_fitted"], m["photos_unfitted"]) == (1, 1)
+
+
+def test_shape_error(album):
+    fit = ground_truth_fit(album, IDS)
+    fit["body"]["shape"]["height"] = min(1.0, fit["body"]["shape"]["height"] + 0.3)
+    m = fit_accuracy(fit, album)["mean"]
+    assert m["shape_vertex_error_mm"] > 5.0
