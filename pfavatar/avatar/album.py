@@ -16,6 +16,7 @@ import json
 import logging
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Literal
 
 import cv2
 import numpy as np
@@ -43,6 +44,7 @@ class AlbumConfig:
     rays_per_step: int = 1024  # photo rays rendered per training step
     photos_per_step: int = 4  # photos a step's rays are drawn from (a step costs the same for any album size)
     background_fraction: float = 0.3  # share of a step's rays from background pixels near the body
+    colour_loss: Literal["l1", "l2"] = "l1"  # l1: the median of conflicting photos (sharp), l2: their mean (blends)
     photo_weight: float = 1.0  # weight of the photometric term on rendered person rays
     silhouette_weight: float = 0.5  # weight of the silhouette term
     opacity_weight: float = 0.0  # weight of the binary-opacity term (ray alpha pushed to 0 or 1)
@@ -141,6 +143,10 @@ class AlbumTerm:
             parts.append(src.rays(idx, cfg.samples_per_ray, self.canonical_tree, cfg.round_trip_tolerance, generator))
         return RayBatch(*(torch.cat([getattr(p, f) for p in parts]) for f in ("points", "valid", "deltas", "rgb", "label", "posed")))
 
+    def _colour(self, diff: torch.Tensor) -> torch.Tensor:
+        """Per-ray colour error of (N, 3) differences."""
+        return diff.abs().sum(-1) if self.cfg.colour_loss == "l1" else diff.square().sum(-1)
+
     def loss(self, field_fn, generator: torch.Generator) -> dict[str, torch.Tensor]:
         """Photometric (person pixels, over a random background), silhouette and opacity terms on a ray batch."""
         b = self.batch(generator)
@@ -158,7 +164,7 @@ class AlbumTerm:
         bg = torch.rand(1, 3, generator=generator)
         person = b.label == PERSON
         over = color + (1 - alpha[:, None]) * bg
-        photometric = ((over - b.rgb) ** 2).sum(-1)[person].mean() if person.any() else alpha.sum() * 0
+        photometric = self._colour(over - b.rgb)[person].mean() if person.any() else alpha.sum() * 0
         silhouette = ((alpha - person.float()) ** 2).mean()
         a = alpha.clamp(1e-4, 1 - 1e-4)
         opacity = -(a * a.log() + (1 - a) * (1 - a).log()).mean()
@@ -168,5 +174,5 @@ class AlbumTerm:
                      for i in self._chosen(generator) if len(self.entries[i].source.surface_points)]
             if pairs:
                 pts, target = torch.cat([p[0] for p in pairs]), torch.cat([p[1] for p in pairs])
-                terms["surface"] = ((field_fn(pts)[1].float() - target) ** 2).sum(-1).mean()
+                terms["surface"] = self._colour(field_fn(pts)[1].float() - target).mean()
         return terms
