@@ -306,7 +306,7 @@ boothavatar:                # stage 2: distil the canonical NeRF avatar -> booth
     background_fraction: 0.3  # share of a step's rays from background pixels near the body
     colour_loss: l1         # l1: the median of conflicting photos (sharp) | l2: their mean (blends)
     photo_weight: 1.0       # photometric term on rendered person rays
-    silhouette_weight: 0.5  # silhouette term: ray alpha vs person / background
+    silhouette_weight: 2.0  # silhouette term: ray alpha vs person / background
     opacity_weight: 0.0     # binary-opacity term: each ray's alpha pushed to 0 or 1
     surface_weight: 1.0     # surface-colour term: field colour at the exact canonical point each person pixel shows
     surface_points_per_step: 4096  # surface points of that term per step

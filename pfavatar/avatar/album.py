@@ -46,7 +46,7 @@ class AlbumConfig:
     background_fraction: float = 0.3  # share of a step's rays from background pixels near the body
     colour_loss: Literal["l1", "l2"] = "l1"  # l1: the median of conflicting photos (sharp), l2: their mean (blends)
     photo_weight: float = 1.0  # weight of the photometric term on rendered person rays
-    silhouette_weight: float = 0.5  # weight of the silhouette term
+    silhouette_weight: float = 2.0  # weight of the silhouette term
     opacity_weight: float = 0.0  # weight of the binary-opacity term (ray alpha pushed to 0 or 1)
     surface_weight: float = 1.0  # weight of the surface-colour term (field colour at the canonical point a person pixel shows)
     surface_points_per_step: int = 4096  # surface points of that term per step
