@@ -54,7 +54,7 @@ profiles:
       export: {turntable_frames: 24, turntable_size: 256, mesh_resolution: 128}
     boothavatar:
       train: {steps: 250, resolution: {kind: step, points: [[0.0, 32], [0.5, 64]]}, unet_resolution: 64, checkpoint_every: 125, validate_every: 125, validation_size: 96, log_every: 10}
-      weights: {sds: 0.01}
+      weights: {sds: 0.002}
       album: {rays_per_step: 512, fit: {global_iters: 40, pose_iters: 100, refine_iters: 80}}
       geo: {num_points: 8000, batch: 1024}
     controlbooth: {max_steps: 100, resolution: 64, learning_rate: 1.0e-3, text_encoder_lr: 1.0e-3, sample_steps: 10, checkpoint_every: 50}
@@ -308,6 +308,7 @@ boothavatar:                # stage 2: distil the canonical NeRF avatar -> booth
     photo_weight: 1.0       # photometric term on rendered person rays
     silhouette_weight: 2.0  # silhouette term: ray alpha vs person / background
     opacity_weight: 0.0     # binary-opacity term: each ray's alpha pushed to 0 or 1
+    prior_weight: 1.0       # keep the density at the fitted body's prior: squared learned residual at the ray samples
     surface_weight: 1.0     # surface-colour term: field colour at the exact canonical point each person pixel shows
     surface_points_per_step: 4096  # surface points of that term per step
   weights:                  # loss weights, each schedulable

@@ -48,6 +48,7 @@ class AlbumConfig:
     photo_weight: float = 1.0  # weight of the photometric term on rendered person rays
     silhouette_weight: float = 2.0  # weight of the silhouette term
     opacity_weight: float = 0.0  # weight of the binary-opacity term (ray alpha pushed to 0 or 1)
+    prior_weight: float = 1.0  # weight of keeping the density at the fitted body's prior (squared learned residual at the samples)
     surface_weight: float = 1.0  # weight of the surface-colour term (field colour at the canonical point a person pixel shows)
     surface_points_per_step: int = 4096  # surface points of that term per step
 
@@ -169,6 +170,8 @@ class AlbumTerm:
         a = alpha.clamp(1e-4, 1 - 1e-4)
         opacity = -(a * a.log() + (1 - a) * (1 - a).log()).mean()
         terms = {"photo": photometric, "silhouette": silhouette, "opacity": opacity}
+        if self.cfg.prior_weight > 0 and vf.any():
+            terms["prior"] = field_fn.density_residual(flat[vf]).float().square().mean()
         if self.cfg.surface_weight > 0:
             pairs = [self.entries[i].source.surface(max(1, self.cfg.surface_points_per_step // self.cfg.photos_per_step), generator)
                      for i in self._chosen(generator) if len(self.entries[i].source.surface_points)]

@@ -198,7 +198,8 @@ class BoothAvatar:
             terms = self.album.loss(self.field, self.gen)
             loss = loss + w_album * (cfg.album.photo_weight * terms["photo"] + cfg.album.silhouette_weight * terms["silhouette"]
                                      + cfg.album.opacity_weight * terms["opacity"]
-                                     + cfg.album.surface_weight * terms.get("surface", 0.0))
+                                     + cfg.album.surface_weight * terms.get("surface", 0.0)
+                                     + cfg.album.prior_weight * terms.get("prior", 0.0))
             row.update({k: float(v.detach()) for k, v in terms.items()})
         self.optimizer.zero_grad(set_to_none=True)
         if loss.requires_grad:
@@ -268,7 +269,7 @@ def loss_curves_png(history: list[dict], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    keys = [k for k in ("loss", "sds", "geo", "photo", "surface", "silhouette", "opacity", "sds_grad") if any(k in r for r in history)]
+    keys = [k for k in ("loss", "sds", "geo", "photo", "surface", "silhouette", "opacity", "prior", "sds_grad") if any(k in r for r in history)]
     fig, axes = plt.subplots(1, len(keys), figsize=(3.2 * len(keys), 2.6), squeeze=False)
     for ax, k in zip(axes[0], keys):
         steps = np.array([r["step"] for r in history if k in r and np.isfinite(r[k])])

@@ -134,6 +134,10 @@ class AvatarField(nn.Module):
             sigma = nn.functional.softplus(raw)
         return sigma * self.inside(x).to(sigma.dtype), h[:, 1:]
 
+    def density_residual(self, x: torch.Tensor) -> torch.Tensor:
+        """The learned part of the (pre-activation) density at x (N,): 0 = exactly the mesh prior."""
+        return self.density_net(self.encoding(self.normalize(x).clamp(0.0, 1.0)))[:, 0]
+
     def density(self, x: torch.Tensor) -> torch.Tensor:
         """Volume density (1/m) at world points x (N, 3) -> (N,)."""
         return self._raw(x)[0]
