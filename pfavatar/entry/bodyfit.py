@@ -9,6 +9,7 @@ instead (the oracle that separates fitting error from fusion error).
 """
 
 import json
+import math
 import time
 from pathlib import Path
 
@@ -29,7 +30,24 @@ def synthetic_root(album: Path) -> Path | None:
     return root if (root / "gt" / "photos.json").is_file() else None
 
 
+def focal_px(f35: float | None, width: int, height: int) -> float | None:
+    """Focal length in pixels from a 35 mm-equivalent one (matched on the frame diagonal, 43.27 mm)."""
+    return None if not f35 else float(f35) * math.hypot(width, height) / 43.27
+
+
+def ingest_focals(samples: dict, data_root: Path) -> dict[str, float | None]:
+    """EXIF 35 mm-equivalent focal lengths the ingest stage recorded, by photo id."""
+    out: dict[str, float | None] = {}
+    for s in samples["samples"]:
+        report = data_root / Path(s["image"]).parents[1] / "report.json"
+        if report.is_file():
+            sources = json.loads(report.read_text()).get("sources", {})
+            out[s["id"]] = (sources.get(s.get("source", s["id"])) or {}).get("focal_35mm")
+    return out
+
+
 def read_photos(samples: dict, data_root: Path) -> list[PhotoInput]:
+    focals = ingest_focals(samples, data_root)
     photos = []
     for s in samples["samples"]:
         if s.get("kind", "photo") != "photo":
@@ -42,7 +60,8 @@ def read_photos(samples: dict, data_root: Path) -> list[PhotoInput]:
         mask = cv2.imread(str(data_root / s["mask"]), cv2.IMREAD_GRAYSCALE)
         if mask is None:
             raise InputError(f"{data_root / s['mask']}: cannot read the person mask")
-        photos.append(PhotoInput(s["id"], kp, int(s["width"]), int(s["height"]), mask.astype(np.float32) / 255.0))
+        w, h = int(s["width"]), int(s["height"])
+        photos.append(PhotoInput(s["id"], kp, w, h, mask.astype(np.float32) / 255.0, focal_px(focals.get(s["id"]), w, h)))
     return photos
 
 

@@ -27,6 +27,7 @@ class AlbumImage:
     alpha: np.ndarray | None  # H x W float32 in [0, 1], or None
     source_format: str
     original_size: tuple[int, int]  # (width, height) after orientation, before downscaling
+    focal_35mm: float | None = None  # EXIF 35 mm-equivalent focal length (mm), when the file has it
 
 
 def list_album(folder: Path) -> list[Path]:
@@ -108,6 +109,7 @@ def read_album_image(path: Path, max_side: int) -> AlbumImage:
         if alpha.min() >= 0.999:  # an all-opaque alpha carries no mask
             alpha = None
     orientation = int(spec.get_int_attribute("Orientation", 1))
+    focal = float(spec.get_float_attribute("Exif:FocalLengthIn35mmFilm", 0.0) or 0.0)
     rgb = _orient(rgb, orientation)
     alpha = None if alpha is None else _orient(alpha, orientation)
     h, w = rgb.shape[:2]
@@ -115,7 +117,8 @@ def read_album_image(path: Path, max_side: int) -> AlbumImage:
     scale = max_side / max(h, w)
     if scale < 1.0:
         rgb, alpha = _resize(rgb, alpha, scale)
-    return AlbumImage(rgb=np.ascontiguousarray(rgb), alpha=alpha, source_format=fmt, original_size=original)
+    return AlbumImage(rgb=np.ascontiguousarray(rgb), alpha=alpha, source_format=fmt, original_size=original,
+                      focal_35mm=focal if focal > 0 else None)
 
 
 _ORIENT = {

@@ -66,7 +66,8 @@ def ingest_album(album: Path, out: Path, cfg: IngestConfig) -> dict:
         if img.alpha is not None:
             write_png(out / "alpha" / f"{iid}.png", img.alpha)
         sources[iid] = {"file": rel, "format": img.source_format, "original_size": [w, h],
-                        "size": [img.rgb.shape[1], img.rgb.shape[0]], "has_alpha": img.alpha is not None}
+                        "size": [img.rgb.shape[1], img.rgb.shape[0]], "has_alpha": img.alpha is not None,
+                        "focal_35mm": img.focal_35mm}
         kept.append(iid)
     require_min_images(kept, cfg.min_images, "ingest", rejected)
     return stage_report("ingest", kept, rejected, sources=sources, min_images=cfg.min_images,
