@@ -9,7 +9,7 @@ Stages, all batched over the album's photos in one Adam loop each:
 1. camera only, from `yaw_starts` facing hypotheses per photo (the facing direction is
    ambiguous in 2D), on the keypoints;
 2. camera + body pose, on the keypoints; the best hypothesis per photo is kept;
-3. `shape_rounds` rounds of camera + pose + the shared shape, on keypoints and silhouettes.
+3. `refine_rounds` rounds of camera + pose + the shared shape, on keypoints and silhouettes.
    The shape enters through a local linearisation of the body model (finite differences of
    the canonical vertices, joints and keypoints per shape parameter), rebuilt around the new
    shape after each round: exact to first order and cheap, for any backend.
@@ -19,6 +19,12 @@ projected body vertices outside the mask pay their distance to it (a distance tr
 mask contour pixels pay their distance to the nearest projected vertex. Pixels beyond the
 image border are unknown (truncated photos), and both sides are robust (Geman-McClure) so an
 occluder costs a bounded amount. Losses are in units of the person's 2D size.
+
+Cameras use the photo's focal length when known (EXIF), else `fov_deg`. Absolute size is not
+observable (a taller body farther away projects the same), so the shape starts from, and is
+pulled towards, a typical adult of the subject's class word (`BodyModel.typical_shape`) over
+any shape the user configured; shape steps are taken in metres of mean vertex motion, since
+the parameters differ a hundredfold in effect.
 
 Joints that are not fitted keep the canonical rotation, so their transform equals their
 parent's: skinning weights are collapsed onto the fitted joints and their ancestors, which is
@@ -241,10 +247,6 @@ class _Rig:
         return Pose(rot.index_copy(0, idx, torch.as_tensor(vector, dtype=torch.float32).view(-1, 3)), torch.zeros(3))
 
 
-def _rodrigues(v: torch.Tensor) -> torch.Tensor:
-    return kin.rotvec_to_matrix(v)
-
-
 def _gm(r2: torch.Tensor, scale: float) -> torch.Tensor:
     """Geman-McClure of squared residuals r2, scaled so it behaves like r2 near zero."""
     s2 = scale * scale
@@ -355,7 +357,7 @@ def fit_album(model: BodyModel, shape: dict[str, float], canonical: CanonicalPos
 
     def stage_loss(with_pose: bool):
         j, _ = rig.posed(pose, with_vertices=False)
-        per = kp_loss(project(j, _rodrigues(drot) @ rot0, trans, fB, whB), kp, conf, size2d)
+        per = kp_loss(project(j, kin.rotvec_to_matrix(drot) @ rot0, trans, fB, whB), kp, conf, size2d)
         if with_pose:
             per = per + cfg.pose_prior * 1e-2 * pose.square().sum(1)
         return per
@@ -365,7 +367,7 @@ def fit_album(model: BodyModel, shape: dict[str, float], canonical: CanonicalPos
     with torch.no_grad():
         best = stage_loss(True).view(N, S).argmin(1)
     pick = torch.arange(N) * S + best
-    R_best = (_rodrigues(drot) @ rot0)[pick].detach()
+    R_best = (kin.rotvec_to_matrix(drot) @ rot0)[pick].detach()
     trans = trans[pick].detach().clone().requires_grad_(True)
     pose = pose[pick].detach().clone().requires_grad_(True)
     size2d = size2d[pick]
@@ -389,7 +391,7 @@ def fit_album(model: BodyModel, shape: dict[str, float], canonical: CanonicalPos
         def full_loss():
             value = torch.minimum(torch.maximum(base + z / sens, lo), hi)
             j, v = rig.posed(pose, value - base if names else None)
-            R = _rodrigues(drot) @ R_best
+            R = kin.rotvec_to_matrix(drot) @ R_best
             per = kp_loss(project(j, R, trans, f, wh), kp_all, conf_all, size2d)
             per = per + cfg.pose_prior * 1e-2 * pose.square().sum(1)
             vpix = project(v, R, trans, f, wh)
@@ -401,7 +403,7 @@ def fit_album(model: BodyModel, shape: dict[str, float], canonical: CanonicalPos
         new = torch.minimum(torch.maximum(base + z.detach() / sens, lo), hi)
         shape.update({n: float(v) for n, v in zip(names, new)})
         log.info("refinement round %d: shape %s", rnd + 1, {n: round(shape[n], 3) for n in names})
-        R_best = (_rodrigues(drot) @ R_best).detach()  # keep the camera rotation found so far
+        R_best = (kin.rotvec_to_matrix(drot) @ R_best).detach()  # keep the camera rotation found so far
         drot = torch.zeros(N, 3, dtype=torch.float64, requires_grad=True)
     if names:
         body = model.build(shape, body.canonical_pose)
@@ -409,7 +411,7 @@ def fit_album(model: BodyModel, shape: dict[str, float], canonical: CanonicalPos
 
     # ---- report ----
     with torch.no_grad():
-        R = _rodrigues(drot) @ R_best
+        R = kin.rotvec_to_matrix(drot) @ R_best
         j, _ = rig.posed(pose, with_vertices=False)
         err_px = (project(j, R, trans, f, wh) - kp_all[..., :2]).norm(dim=-1)
     for n, i in enumerate(usable):

@@ -31,6 +31,8 @@ FIGURES: dict[str, tuple[str, tuple[str, ...], str]] = {
     "mpjpe_mm": ("bodyfit/{s}/fit_accuracy.json", ("mean", "mpjpe_mm"), "{:.1f}"),
     "rotation_error_deg": ("bodyfit/{s}/fit_accuracy.json", ("mean", "rotation_error_deg"), "{:.1f}"),
     "shape_vertex_error_mm": ("bodyfit/{s}/fit_accuracy.json", ("mean", "shape_vertex_error_mm"), "{:.1f}"),
+    "shape_vertex_error_scaled_mm": ("bodyfit/{s}/fit_accuracy.json", ("mean", "shape_vertex_error_scaled_mm"), "{:.1f}"),
+    "height_ratio": ("bodyfit/{s}/fit_accuracy.json", ("mean", "height_ratio"), "{:.3f}"),
     "fit_silhouette_iou": ("bodyfit/{s}/fit_accuracy.json", ("mean", "silhouette_iou"), "{:.3f}"),
 }
 TIME_COLUMNS = tuple(f"time_{stage}_s" for stage in STAGES) + ("time_total_s",)

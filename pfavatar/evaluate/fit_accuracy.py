@@ -83,19 +83,26 @@ def photo_errors(fit_body: Body, fit_pose: Pose, fit_cam: Camera, true_body: Bod
     }
 
 
-def shape_vertex_error_mm(fitted: Body, true: Body) -> float:
-    """Mean canonical vertex distance; the two bodies must share a topology."""
+def shape_vertex_error_mm(fitted: Body, true: Body, scale_aligned: bool = False) -> float:
+    """Mean canonical vertex distance; the two bodies must share a topology. `scale_aligned`
+    first scales the fitted body about its feet (the canonical origin) by the least-squares
+    factor: what is left is the error of the proportions, which photos can show (absolute size
+    they cannot)."""
     if fitted.vertices.shape != true.vertices.shape:
         raise ValueError(f"fitted body ({fitted.name}, {len(fitted.vertices)} vertices) and true body "
                          f"({true.name}, {len(true.vertices)} vertices) do not share a topology")
-    return 1000.0 * float((fitted.vertices - true.vertices).norm(dim=-1).mean())
+    v = fitted.vertices
+    if scale_aligned:
+        v = v * float((v * true.vertices).sum() / (v * v).sum())
+    return 1000.0 * float((v - true.vertices).norm(dim=-1).mean())
 
 
 def fit_accuracy(fit: dict, album_dir: Path) -> dict:
     """Score a fit dict (bodyfit's fit.json) against the synthetic album `album_dir`.
 
     Returns {"photos": [{"id", *PHOTO_METRICS, "used"}], "mean": {*PHOTO_METRICS (None without a fitted
-    photo), "shape_vertex_error_mm", "photos_fitted", "photos_used", "photos_unfitted"}}."""
+    photo), "shape_vertex_error_mm", "shape_vertex_error_scaled_mm", "height_ratio" (fitted / true standing height),
+    "photos_fitted", "photos_used", "photos_unfitted"}}."""
     album_dir = Path(album_dir)
     if fit["body"].get("model", "anny") != "anny":
         raise ValueError(f"only Anny fits can be scored against a synthetic album, got {fit['body']['model']!r}")
@@ -127,5 +134,7 @@ def fit_accuracy(fit: dict, album_dir: Path) -> dict:
     mean: dict[str, float | int | None] = {
         k: float(np.mean([r[k] for r in rows])) if rows else None for k in PHOTO_METRICS}
     mean["shape_vertex_error_mm"] = shape_vertex_error_mm(fit_body, true_body)
+    mean["shape_vertex_error_scaled_mm"] = shape_vertex_error_mm(fit_body, true_body, scale_aligned=True)
+    mean["height_ratio"] = float(fit_body.vertices[:, 1].max() / true_body.vertices[:, 1].max())
     mean.update(photos_fitted=len(rows), photos_used=sum(r["used"] for r in rows), photos_unfitted=unfitted)
     return {"photos": rows, "mean": mean}
