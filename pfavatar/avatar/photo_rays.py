@@ -92,10 +92,10 @@ class PhotoSource:
         near_body = cv2.dilate(sil, np.ones((2 * dilate_px + 1, 2 * dilate_px + 1), np.uint8)) > 0
         person = mask > 0.5
         label = np.where(person, PERSON, np.where(near_body, UNKNOWN, BACKGROUND))
-        self.label = label.reshape(-1)
+        self.label = label.reshape(-1).astype(np.int8)
         flat_band = band.reshape(-1)
-        self.person_idx = np.flatnonzero((self.label == PERSON) & flat_band)
-        self.background_idx = np.flatnonzero((self.label == BACKGROUND) & flat_band)
+        self.person_idx = np.flatnonzero((self.label == PERSON) & flat_band).astype(np.int32)
+        self.background_idx = np.flatnonzero((self.label == BACKGROUND) & flat_band).astype(np.int32)
         self.mask_coverage = float(len(self.person_idx) / max(1, int(person.sum())))  # mask pixels the body reaches
         self.silhouette = sil > 0
         self.surface_points = np.zeros((0, 3), np.float32)
