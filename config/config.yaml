@@ -59,7 +59,7 @@ profiles:
       geo: {num_points: 8000, batch: 1024}
     controlbooth: {max_steps: 100, resolution: 64, learning_rate: 1.0e-3, text_encoder_lr: 1.0e-3, sample_steps: 10, checkpoint_every: 50}
 
-# ---- stage 1 preprocessing (issue 2) ----
+# ---- stage 1 preprocessing ----
 ingest:
   max_side: 1024            # longer side of working copies; larger photos are downscaled
   min_side: 128             # photos whose shorter side is below this are rejected as too small
@@ -103,7 +103,7 @@ captions:
   query: "Describe this person's outfit, hairstyle and visible accessories in at most 15 words, as a comma-separated list of attributes. No sentence, no pose, no background."  # question asked to the captioner
   timeout_s: 60.0           # captioner request timeout in seconds
 
-# ---- body model, cameras, synthetic albums (issue 3) ----
+# ---- body model, cameras, synthetic albums ----
 body:
   model: anny                  # body model backend: anny (ships with pip) or smplx (needs the user's licensed SMPL-X files)
   shape: {}                    # shape: Anny phenotypes gender/age/muscle/weight/height/proportions in [0,1] (missing = 0.5), or SMPL-X betas beta0.. (missing = 0)
@@ -135,7 +135,7 @@ synth:                         # synthetic OOTD albums -> data/synth/<name>/ (a 
   shape: {}                    # fixed Anny phenotypes age/muscle/weight/height/proportions in [0,1] (age 0.67 young adult .. 1 old); missing = random
   pattern: ""                  # pattern of the top and bottom: solid | stripes | checks | dots; "" = random
 
-# ---- ControlBooth (issue 4) ----
+# ---- ControlBooth ----
 diffusion:                  # the diffusion backend shared by priors, controlbooth and BoothAvatar's SDS
   base_model: stable-diffusion-v1-5/stable-diffusion-v1-5  # hub id, local diffusers folder (relative to the repo root or absolute), or "tiny" (random test-sized model)
   controlnet: lllyasviel/control_v11p_sd15_openpose        # OpenPose ControlNet: hub id, local diffusers folder, or "tiny"
@@ -192,7 +192,7 @@ controlbooth:               # stage 1: personalize the pose-aware model on the a
   sample_guidance: 7.5      # sample grid guidance scale
   sample_seed: 1            # sample grid seed (the same for the personalized and the base model)
 
-# ---- NeRF (issue 5) ----
+# ---- NeRF ----
 nerf:                       # the avatar's Instant-NGP field, occupancy grid, renderer and exports (used by boothavatar)
   field:
     hash_grid:
@@ -236,7 +236,7 @@ nerf:                       # the avatar's Instant-NGP field, occupancy grid, re
     mesh_resolution: 192        # marching-cubes cells along the longest bbox side
     mesh_density_level: 20.0    # iso-level of density (1/m) for the extracted surface
 
-# ---- BoothAvatar and outputs (issue 6) ----
+# ---- BoothAvatar and outputs ----
 boothavatar:                # stage 2: distil the canonical NeRF avatar -> boothavatar/<subject>/ (resumable state in work/boothavatar/<subject>/)
   personalized: true        # SDS with ControlBooth's weights (false: the base model)
   train:

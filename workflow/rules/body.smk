@@ -1,4 +1,4 @@
-# Body model, synthetic OOTD albums and CPPL prior skeletons (issue 3).
+# Body model, synthetic OOTD albums and CPPL prior skeletons.
 #   data/synth/{name}                  a synthetic album with 3D ground truth (under results/)
 #   priors_poses/{n}_{size}_{seed}     skeleton maps of random plausible poses (PNG + JSON per map)
 

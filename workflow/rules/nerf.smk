@@ -1,4 +1,4 @@
-# The NeRF library's end-to-end check on a synthetic subject (issue 5): fit the canonical field
+# The NeRF library's end-to-end check on a synthetic subject: fit the canonical field
 # to the album's 4 ground-truth views -> nerf_fit/<name>/ (checkpoint, views, turntable, GLB, PSNR).
 
 
