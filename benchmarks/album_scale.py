@@ -32,7 +32,7 @@ def one(n: int, steps: int, work: Path) -> dict:
     from pfavatar.body.fit import AlbumFit
     from pfavatar.config import from_dict
     from pfavatar.nerf.config import NerfConfig
-    from pfavatar.synth.album import generate, ground_truth_fit
+    from pfavatar.synth.album import album_samples, generate, ground_truth_fit
     from pfavatar.synth.config import SynthConfig
 
     torch.set_num_threads(2)
@@ -41,10 +41,8 @@ def one(n: int, steps: int, work: Path) -> dict:
     t0 = time.time()
     generate(SynthConfig(n_photos=n, texture_size=512, supersample=1), f"album{n}", out)
     gen_s = time.time() - t0
-    ids = [p.stem for p in sorted((out / "images").glob("*.png"))]
-    samples = {"subject": "s", "token": "sks", "class_word": "person", "samples": [
-        {"id": i, "kind": "photo", "image": f"data/album{n}/images/{i}.png", "mask": f"data/album{n}/gt/masks/{i}.png",
-         "width": 384, "height": 512} for i in ids]}
+    samples = album_samples(out, work)
+    ids = [s["id"] for s in samples["samples"]]
     (work / "samples.json").write_text(json.dumps(samples))
     fit = AlbumFit.from_json(ground_truth_fit(out, ids), AnnyModel())
     rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024

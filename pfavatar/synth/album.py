@@ -98,6 +98,18 @@ def photo_pose(album: str | Path, body: Body) -> dict[str, tuple[Pose, Camera]]:
     return {p["id"]: (Pose.from_json(p["pose"], body.joint_names), Camera.from_json(p["camera"])) for p in photos}
 
 
+def album_samples(album: str | Path, root: str | Path, class_word: str = "person") -> dict:
+    """A prep-style samples record (samples.json) of a synthetic album's photos with their true
+    masks, paths relative to `root`: lets the album term run on ground truth without the prep stage."""
+    album, root = Path(album), Path(root)
+    gt = json.loads((album / "gt" / "photos.json").read_text())
+    rel = album.relative_to(root)
+    return {"subject": album.name, "token": "sks", "class_word": class_word, "samples": [
+        {"id": p["id"], "kind": "photo", "image": str(rel / "images" / f"{p['id']}.png"),
+         "mask": str(rel / "gt" / "masks" / f"{p['id']}.png"), "width": gt["width"], "height": gt["height"]}
+        for p in gt["photos"]]}
+
+
 def ground_truth_fit(album: str | Path, ids: list[str]) -> dict:
     """A body-fit record (bodyfit's fit.json format) of photos `ids` holding the true body, poses
     and cameras: the oracle the album term can be run with, and the zero of `fit_accuracy`."""

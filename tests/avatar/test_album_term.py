@@ -12,7 +12,7 @@ from pfavatar.avatar.trainer import BoothAvatar, BoothAvatarConfig, TrainConfig,
 from pfavatar.body.anny_model import AnnyModel
 from pfavatar.body.fit import AlbumFit
 from pfavatar.evaluate.metrics import evaluate_views
-from pfavatar.synth.album import generate, ground_truth_fit
+from pfavatar.synth.album import album_samples, generate, ground_truth_fit
 from pfavatar.synth.config import SynthConfig
 
 
@@ -23,10 +23,8 @@ def album(tmp_path_factory):
     out.mkdir(parents=True)
     generate(SynthConfig(n_photos=4, width=96, height=128, gt_size=96, texture_size=256, supersample=1,
                          occluder_probability=0.0, framing=(1.0, 0.0, 0.0, 0.0)), "tiny", out)
-    ids = [p.stem for p in sorted((out / "images").glob("*.png"))]
-    samples = {"subject": "tiny", "token": "sks", "class_word": "person", "samples": [
-        {"id": i, "kind": "photo", "image": f"data/tiny/images/{i}.png", "mask": f"data/tiny/gt/masks/{i}.png",
-         "width": 96, "height": 128} for i in ids]}
+    samples = album_samples(out, root)
+    ids = [s["id"] for s in samples["samples"]]
     (root / "samples.json").write_text(json.dumps(samples))
     fit = AlbumFit.from_json(ground_truth_fit(out, ids), AnnyModel())
     return root, out, fit
