@@ -2,15 +2,23 @@
 #   prep/<subject>          preprocessing: masks, pose maps, head crops, captions, contact sheet
 #   data/synth/<name>       a synthetic OOTD album with 3D ground truth
 #   controlbooth/<subject>  the personalized diffusion model (stage 1)
+#   bodyfit/<subject>       the album body fit: shared shape, per-photo pose and camera
 #   avatar/<subject>        the finished avatar (stage 2 and renders)
 #   bench/<set>             one table of a benchmark set (config bench.sets): scores, fit accuracy, stage times
-# Run from the repository root: snakemake --cores 2 avatar/demo
+# Run from the repository root: snakemake --cores 2 avatar/demo  (a bare `snakemake` builds avatar/demo)
 
 configfile: "config/config.yaml"
 
 include: "workflow/common.smk"
 
 workdir: str(RESULTS)
+
+
+rule all:
+    default_target: True
+    input:
+        "avatar/demo",
+
 
 include: "workflow/rules/body.smk"
 include: "workflow/rules/preprocess.smk"

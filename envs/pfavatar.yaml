@@ -1,5 +1,6 @@
-# Conda environment for running the workflow with `snakemake --use-conda` or by hand.
-# The pip section installs the same pinned versions as `make setup`.
+# Conda environment of every rule (snakemake --software-deployment-method conda) and for
+# running the stages by hand. The pins are envs/requirements.txt's (a test keeps them equal);
+# MediaPipe is installed without its clashing pins by pfavatar.post-deploy.sh.
 name: pfavatar
 channels:
   - conda-forge
@@ -8,5 +9,118 @@ dependencies:
   - pip
   - pip:
       - torch==2.13.0
-      - -r requirements.txt
-# then, for MediaPipe without its clashing pins:  pip install --no-deps -r envs/requirements-nodeps.txt
+      - absl-py==2.5.1
+      - accelerate==1.16.0
+      - annotated-doc==0.0.7
+      - annotated-types==0.8.0
+      - anny==0.6.2
+      - anyio==4.16.0
+      - argparse-dataclass==2.0.0
+      - attrs==26.1.0
+      - certifi==2026.10.19.post1
+      - charset-normalizer==3.5.3
+      - click==8.5.1
+      - conda-inject==1.3.2
+      - ConfigArgParse==1.10.2
+      - connection_pool==0.0.3
+      - contourpy==1.3.3
+      - cycler==0.12.1
+      - diffusers==0.43.0
+      - docutils==0.22.4
+      - dpath==2.2.0
+      - fastjsonschema==2.22.3
+      - filelock==4.4.2
+      - flatbuffers==25.12.19
+      - fonttools==4.69.1
+      - fsspec==2026.9.0
+      - gitdb==4.0.12
+      - GitPython==3.2.1
+      - greenlet==3.5.6
+      - h11==0.16.0
+      - hf-xet==1.8.2
+      - httpcore2==2.18.1
+      - httpx2==2.18.1
+      - huggingface_hub==2.7.0
+      - humanfriendly==10.1
+      - idna==3.22
+      - ImageIO==2.38.2
+      - imageio-ffmpeg==0.8.2
+      - immutables==0.21
+      - importlib_metadata==10.2.0
+      - iniconfig==2.3.1
+      - Jinja2==3.1.6
+      - jsonschema==4.26.0
+      - jsonschema-specifications==2025.9.1
+      - jupyter_core==5.9.1
+      - kernels==0.19.1
+      - kiwisolver==1.5.1
+      - lazy-importer==0.1.0
+      - lazy-loader==0.6
+      - markdown-it-py==4.3.0
+      - MarkupSafe==3.0.4
+      - matplotlib==3.11.2
+      - mdurl==0.1.2
+      - mpmath==1.3.0
+      - nbformat==5.11.1
+      - networkx==3.6.1
+      - numpy==2.4.6
+      - opencv-contrib-python-headless==5.1.0.95
+      - OpenImageIO==3.2.2.0
+      - packaging==25.0
+      - peft==0.22.0
+      - pillow==13.0.0
+      - platformdirs==4.14.10
+      - pluggy==1.7.0
+      - protobuf==4.25.9
+      - psutil==7.2.2
+      - PuLP==3.3.2
+      - pydantic==2.14.4
+      - pydantic_core==2.50.5
+      - Pygments==2.21.0
+      - pyparsing==3.3.3
+      - pytest==9.2.0
+      - python-dateutil==4.0.0
+      - PyYAML==6.0.4
+      - referencing==0.37.0
+      - regex==2026.12.8
+      - requests==2.34.2
+      - rich==15.0.0
+      - roma==1.8.0
+      - rpds-py==2026.9.1
+      - safetensors==0.8.0
+      - scikit-image==0.26.0
+      - scipy==1.17.1
+      - shellingham==1.5.4
+      - smart_open==7.7.1
+      - smmap==5.0.3
+      - snakemake==9.27.1
+      - snakemake-interface-common==1.23.0
+      - snakemake-interface-executor-plugins==9.4.0
+      - snakemake-interface-logger-plugins==2.1.0
+      - snakemake-interface-report-plugins==1.3.0
+      - snakemake-interface-scheduler-plugins==2.0.2
+      - snakemake-interface-storage-plugins==4.4.1
+      - SQLAlchemy==2.0.59
+      - sqlmodel==0.0.37
+      - sympy==1.14.0
+      - tabulate==0.10.0
+      - tenacity==9.2.1
+      - throttler==1.2.3
+      - tifffile==2026.3.3
+      - tokenizers==0.23.3
+      - tomlkit==0.15.3
+      - tqdm==4.70.1
+      - traitlets==5.16.1
+      - transformers==5.27.0
+      - trimesh==5.2.4
+      - truststore==0.10.5
+      - typer==0.29.3
+      - typing-inspection==0.4.5
+      - typing_extensions==4.16.0
+      - tzdata==2026.6
+      - urllib3==2.8.0
+      - warp-lang==1.19.0
+      - wrapt==2.5.2
+      - yte==1.9.4
+      - zipp==4.1.2
+      - smplx==0.1.28

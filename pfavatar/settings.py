@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from pfavatar.config import SAFE_NAME, check_subject_name, deep_merge, from_dict
+from pfavatar.config import SAFE_NAME, check_subject_name, config_hash, deep_merge, from_dict, to_dict
 from pfavatar.errors import ConfigError
 from pfavatar.stages import STAGES, stage_class
 
@@ -112,3 +112,56 @@ def validate(config: dict) -> None:
     for subject in config.get("subjects") or {}:
         for stage in STAGES:
             stage_config(config, stage, subject)
+
+
+# Config keys that name files or folders relative to the repository root. The rules run inside
+# results/, so the workflow hands them to the stages as absolute paths.
+PATH_KEYS: dict[str, tuple[str, ...]] = {
+    "diffusion": ("base_model", "controlnet"),
+    "body": ("smplx_path",),
+    "segment": ("sam_path",),
+    "captions": ("model",),
+}
+
+
+def anchored(stage: str, raw: dict, root: Path) -> dict:
+    """`raw` with its repository-relative paths made absolute (hub ids and "tiny" stay as they are)."""
+    out = dict(raw)
+    for key in PATH_KEYS.get(stage, ()):
+        value = out.get(key)
+        if isinstance(value, str) and value and not Path(value).expanduser().is_absolute() and (root / value).exists():
+            out[key] = str((root / value).resolve())
+    return out
+
+
+def digest(resolved: dict) -> str:
+    """A short, stable digest of a stage's resolved config: what the workflow tracks, so a
+    rerun reason stays one line."""
+    return config_hash(resolved)[:10]
+
+
+def flatten(tree: Any, prefix: str) -> dict[str, Any]:
+    """Nested mappings -> {"a.b.c": leaf}; lists are leaves."""
+    if not isinstance(tree, dict) or not tree:
+        return {prefix: tree}
+    out: dict[str, Any] = {}
+    for key, value in tree.items():
+        out.update(flatten(value, f"{prefix}.{key}"))
+    return out
+
+
+def config_changes(stage: str, old: dict, new: dict) -> list[str]:
+    """What changed between two resolved configs of `stage`, one "key: old -> new" per key.
+    Both are typed first, so a default written out explicitly is no change."""
+    def typed(raw: dict) -> dict:
+        try:
+            return to_dict(from_dict(stage_class(stage), raw, prefix=stage))
+        except ConfigError:  # a record from an older schema: compare it as written
+            return raw
+
+    before, after = flatten(typed(old), stage), flatten(typed(new), stage)
+    return [
+        f"{key}: {before.get(key, '(unset)')!r} -> {after.get(key, '(unset)')!r}"
+        for key in sorted(set(before) | set(after))
+        if before.get(key) != after.get(key)
+    ]

@@ -1,37 +1,243 @@
-# Glue shared by all rules: config validation, per-stage params, album paths, the python call.
+# Shared by the whole workflow (config validation, subjects and their albums, per-stage
+# configs tracked by digest, prior sets, synthetic albums, benchmark sets, the python call).
+# Rule files hold rules only; everything they call is defined here.
 import json
-import os
 import sys
 from pathlib import Path
 
-ROOT = Path(workflow.basedir).resolve()
-sys.path.insert(0, str(ROOT))
-os.environ["PYTHONPATH"] = str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")
+from snakemake.io import IOFile
+from snakemake.settings.types import DeploymentMethod
+from snakemake.utils import min_version, validate
 
-from pfavatar.errors import ConfigError
 from pfavatar import settings
-from pfavatar.config import to_dict
+from pfavatar.diffusion.priors import BODY_POSES, body_poses_folder, prior_set_name
+from pfavatar.errors import ConfigError
+from pfavatar.io.album import list_album
 
+min_version("9.0")
+
+ROOT = Path(workflow.basedir).resolve()
+validate(config, str(ROOT / "workflow" / "schemas" / "config.schema.json"))
 try:
     settings.validate(config)
 except ConfigError as exc:
     raise WorkflowError(f"config/config.yaml: {exc}") from None
 
-PY = f"{sys.executable} -m"
 RESULTS = (ROOT / settings.PathsConfig(**(config.get("paths") or {})).results).resolve()
 SUBJECT = r"[A-Za-z][A-Za-z0-9_-]{0,63}"
+CONFIGURED = set(config.get("subjects") or {})
+
+# The stages run `python -m pfavatar.entry.<stage>`: the interpreter of this Snakemake (the
+# project's .venv) by default, the rule's conda env with --software-deployment-method conda.
+if DeploymentMethod.CONDA in workflow.deployment_settings.deployment_method:
+    shell.prefix(f"export PYTHONPATH={ROOT}; ")
+else:
+    shell.prefix(f"export PATH={Path(sys.executable).parent}:$PATH; ")
 
 wildcard_constraints:
     subject=SUBJECT,
 
 
-def stage_params(stage):
-    """Snakemake params for a stage: the resolved config as JSON (tracked: edits rerun)."""
-    def _params(wildcards):
-        return json.dumps(settings.stage_dict(config, stage, wildcards.subject), sort_keys=True)
-    return _params
+# ---- subjects and albums ----
+
+_ANNOUNCED = set()
 
 
 def album(wildcards):
-    path = settings.album_path(config, wildcards.subject, ROOT)
+    """The subject's album folder. A folder under data/<subject>/images is a subject even
+    without a config entry (defaults apply; said once per run)."""
+    subject = wildcards.subject
+    path = settings.album_path(config, subject, ROOT)
+    if subject not in CONFIGURED and subject not in _ANNOUNCED:
+        _ANNOUNCED.add(subject)
+        if not path.is_dir():
+            raise WorkflowError(
+                f"{subject}: no album folder {path} and no subjects.{subject} entry in config/config.yaml. "
+                f"Put the photos in data/{subject}/images/, or add the subject under subjects: with its album path"
+            )
+        print(
+            f"pfavatar: subject {subject!r} has no entry in config/config.yaml; using the defaults "
+            f"(class word 'person', no attributes, the default models) for {path}. To change them, add "
+            f"under subjects:  {subject}: {{class_word: woman, attributes: [], profile: demo}}",
+            file=sys.stderr,
+        )
     return str(path)
+
+
+def subject_of(wildcards):
+    return wildcards.subject
+
+
+def synth_name(subject):
+    """The synthetic album name of a subject whose album is under data/synth/<name>/, else None."""
+    path = settings.album_path(config, subject, ROOT)
+    synth_root = RESULTS / "data" / "synth"
+    if path.is_relative_to(synth_root) and path != synth_root:
+        return path.relative_to(synth_root).parts[0]
+    return None
+
+
+def synth_album(wildcards):
+    """For rules that read a subject's album: the synth rule's output when that album is
+    synthetic, else nothing."""
+    name = synth_name(wildcards.subject)
+    return [f"data/synth/{name}"] if name else []
+
+
+def album_files(wildcards):
+    """Every file of a user's album (hidden ones skipped), so an added or edited photo reruns
+    ingest. A synthetic album is tracked as the synth rule's folder instead (its files do not
+    exist when the DAG is first built)."""
+    if synth_name(wildcards.subject):
+        return []
+    folder = Path(album(wildcards))
+    return [str(p) for p in list_album(folder)] if folder.is_dir() else []
+
+
+def captions_file(wildcards):
+    """The optional per-image captions file next to the album folder."""
+    path = Path(album(wildcards)).parent / settings.stage_config(config, "captions", wildcards.subject).file
+    return [str(path)] if path.is_file() else []
+
+
+def subject_words(wildcards):
+    """What captions read from the subject entry: its class word and attributes."""
+    sub = settings.subject_config(config, wildcards.subject)
+    return json.dumps({"class_word": sub.class_word, "attributes": list(sub.attributes)})
+
+
+# ---- per-stage configs ----
+
+class StageJSON(str):
+    """A stage's resolved config as JSON for the command line. Snakemake cannot represent
+    this type, so it does not track it: the short digest (`digests`) is tracked instead."""
+
+
+def resolved(stage, subject=None, section=None):
+    """The stage's merged config (defaults <- profile <- subject), its paths made absolute;
+    `section` picks a sub-mapping (e.g. ("album", "fit"))."""
+    raw = settings.anchored(stage, settings.stage_dict(config, stage, subject), ROOT)
+    for key in section or ():
+        raw = raw.get(key) or {}
+    return raw
+
+
+def _record(stage, raw):
+    """Keep the resolved config by digest, so a later rerun can say which keys changed."""
+    key = settings.digest(raw)
+    path = RESULTS / "work" / "configs" / stage / f"{key}.json"
+    if not path.is_file():
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(raw, sort_keys=True))
+    return key
+
+
+def stage_json(stage, subject=subject_of, section=None):
+    """Param function: the stage's resolved config as JSON (untracked; see `digests`).
+    When the recorded digest of the output differs, print what changed."""
+    def _json(wildcards, output):
+        sub = subject(wildcards) if subject else None
+        raw = resolved(stage, sub, section)
+        _explain(stage, raw, output[0])
+        return StageJSON(json.dumps(raw, sort_keys=True))
+    return _json
+
+
+def digests(*stages, subject=subject_of, sections=None, global_stages=()):
+    """Param function (tracked): "stage:digest ..." of the configs a rule reads; `global_stages`
+    are read without the subject's profile and overrides."""
+    sections = sections or {}
+    def _digests(wildcards):
+        sub = subject(wildcards) if subject else None
+        return " ".join(
+            f"{s}:{_record(s, resolved(s, None if s in global_stages else sub, sections.get(s)))}" for s in stages
+        )
+    return _digests
+
+
+_EXPLAINED = set()
+
+
+def _explain(stage, raw, output):
+    """Name the keys whose edit makes `output` rerun (Snakemake itself shows only digests)."""
+    if (stage, output) in _EXPLAINED:
+        return
+    _EXPLAINED.add((stage, output))
+    recorded = workflow.persistence.params(IOFile(output)) or []
+    old = [tok.split(":", 1)[1] for value in recorded for tok in value.strip("'\"").split() if tok.startswith(f"{stage}:")]
+    if not old or old[0] == settings.digest(raw):
+        return
+    before = RESULTS / "work" / "configs" / stage / f"{old[0]}.json"
+    if before.is_file():
+        changes = settings.config_changes(stage, json.loads(before.read_text()), raw)
+        what = "; ".join(changes) if changes else "no key (only how it is written)"
+    else:
+        what = "settings changed (the previous ones were not recorded)"
+    print(f"pfavatar: {output} reruns for {stage} config: {what}", file=sys.stderr)
+
+
+# ---- prior sets (stage 1) ----
+
+def prior_set(subject):
+    """Name of the prior set a subject trains with (class word + prior/backend/body settings).
+    The body config is the global `body` section: the one rule prior_poses draws with."""
+    return prior_set_name(
+        settings.stage_config(config, "priors", subject),
+        settings.stage_config(config, "diffusion", subject),
+        settings.subject_config(config, subject).class_word,
+        settings.stage_config(config, "controlbooth", subject).pose_conditioning,
+        settings.stage_config(config, "body"),
+    )
+
+
+def _album_folders():
+    """Subjects that exist as data/<subject>/images without a config entry."""
+    data = ROOT / "data"
+    if not data.is_dir():
+        return []
+    return [p.name for p in sorted(data.iterdir()) if (p / "images").is_dir() and p.name not in CONFIGURED and settings.SAFE_NAME.match(p.name)]
+
+
+# prior set name -> the first subject that uses it (its resolved settings define the set)
+PRIOR_SETS = {}
+for _subject in [*(config.get("subjects") or {}), *_album_folders()]:
+    PRIOR_SETS.setdefault(prior_set(_subject), _subject)
+
+
+def subject_priors(wildcards):
+    if settings.stage_config(config, "controlbooth", wildcards.subject).lambda_cppl <= 0:
+        return []
+    name = prior_set(wildcards.subject)
+    PRIOR_SETS.setdefault(name, wildcards.subject)
+    return [f"priors/{name}"]
+
+
+def prior_subject(wildcards):
+    if wildcards.prior_set not in PRIOR_SETS:
+        raise WorkflowError(
+            f"priors/{wildcards.prior_set}: this prior set belongs to no subject's current settings "
+            f"(prior sets are named by class word and settings hash). Build priors through a subject's "
+            f"target instead, e.g. controlbooth/<subject>; the current sets are {sorted(PRIOR_SETS)}"
+        )
+    return PRIOR_SETS[wildcards.prior_set]
+
+
+def prior_pose_maps(wildcards):
+    """The skeleton-map folder: the prior_poses output (priors.poses: body, n = num_images,
+    size = resolution, seed = seed) or the user's folder (relative to results/)."""
+    cfg = settings.stage_config(config, "priors", prior_subject(wildcards))
+    return body_poses_folder(cfg) if cfg.poses == BODY_POSES else cfg.poses
+
+
+# ---- synthetic albums and benchmark sets ----
+
+def synth_subject(wildcards):
+    """The subject named like synthetic album {name} (its profile/overrides apply), else None."""
+    return wildcards.name if wildcards.name in CONFIGURED else None
+
+
+def bench_subjects(wildcards):
+    sets = settings.bench_config(config).sets
+    if wildcards.bench_set not in sets:
+        raise WorkflowError(f"bench/{wildcards.bench_set}: no such set under bench.sets; known: {sorted(sets)}")
+    return sets[wildcards.bench_set]

@@ -3,8 +3,9 @@ OpenPose ControlNet, from a hub id, a local diffusers folder, or the built-in `t
 
 Every source goes through one loading path (`from_pretrained` on a folder or hub id), so the
 tiny models the demo and the tests use exercise exactly the code a user's SD 1.5 folder takes.
-Loading is offline (`local_files_only`) whenever HF_HUB_OFFLINE is set or the source is a
-local folder; a missing or incomplete model is a PfavatarError naming the config key to set.
+Loading is offline (`local_files_only`) when the source is a local folder or an already cached
+hub id; an uncached hub id gets one short connection check first (`hub.py`), so an offline
+machine stops in seconds. A missing or incomplete model is a PfavatarError naming the key.
 """
 
 from __future__ import annotations
@@ -92,8 +93,10 @@ def resolve_source(value: str, key: str, cfg: DiffusionConfig, root: Path | None
     if path.is_dir():
         return str(path.resolve()), True
     if HUB_ID.match(value) and not path.exists():
+        from pfavatar.diffusion.hub import check_hub_source
+
         offline = os.environ.get("HF_HUB_OFFLINE", "").strip().lower() in ("1", "true", "yes", "on")
-        return value, offline
+        return value, check_hub_source(value, key, cfg.revision, offline)
     raise ConfigError(
         f"{key}: model folder {value!r} not found. Set {key} to a local diffusers folder "
         f"(with model_index.json / config.json), a hub id, or \"tiny\" for the built-in test model"

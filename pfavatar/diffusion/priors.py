@@ -3,7 +3,7 @@
 The frozen base model + ControlNet, sampled with an ancestral sampler from random noise, draw a
 generic member of the class ("a photo of a woman, side view, full body") in random body poses
 and viewpoints given as skeleton maps: by default the body model's (`priors.poses: body`, the
-`prior_poses` rule's `priors_poses/<num_images>_<resolution>_<seed>/`, whose sidecars give the
+`prior_poses` rule's `prior_poses/<num_images>_<resolution>_<seed>/`, whose sidecars give the
 view phrase), else a user's folder of skeleton PNGs. A prior set depends only on the class word
 and these settings (and the body settings that shape the skeletons), never on a subject, so it
 is cached as `priors/<class>_<hash>/` and shared by every subject with the same class and
@@ -94,7 +94,7 @@ def prior_set_name(
 
 def body_poses_folder(cfg: PriorsConfig) -> str:
     """The `prior_poses` rule output (relative to results/) that `poses: body` reads."""
-    return f"priors_poses/{cfg.num_images}_{cfg.resolution}_{cfg.seed}"
+    return f"prior_poses/{cfg.num_images}_{cfg.resolution}_{cfg.seed}"
 
 
 def prompt_for(template: str, class_word: str, view: str) -> str:
@@ -109,7 +109,7 @@ def generate_priors(
 ) -> list[dict]:
     """Write `out/images/*.png`, `out/poses/*.png`, `out/index.json` and a contact sheet.
     `poses_dir`: the skeleton-map folder (default `cfg.poses`; `poses: body` needs the body
-    model's `priors_poses/...` folder here, which the workflow's rule prior_poses writes)."""
+    model's `prior_poses/...` folder here, which the workflow's rule prior_poses writes)."""
     if poses_dir is None:
         if cfg.poses == BODY_POSES:
             raise InputError(f"priors.poses = body: give the body model's skeleton-map folder "

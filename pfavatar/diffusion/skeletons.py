@@ -70,7 +70,7 @@ def grid_skeletons(size: int, names: tuple[str, ...], body_cfg: BodyConfig = Bod
 
 
 def folder_skeletons(folder: Path, size: int) -> list[tuple[np.ndarray, str]]:
-    """Skeleton PNGs from a folder (the body model's `priors_poses/...` or a user's), resized to
+    """Skeleton PNGs from a folder (the body model's `prior_poses/...` or a user's), resized to
     `size`; a sidecar `<name>.json` with {"view": "front"|"side"|"back"} gives the prompt's view phrase."""
     files = sorted(Path(folder).glob("*.png"))
     if not files:

@@ -44,7 +44,6 @@ def main(argv=None):
     p.add_argument("--fit", required=True, help="bodyfit/<subject>/fit.json (the body shape and photo fits)")
     p.add_argument("--controlbooth", required=True, help="controlbooth/<subject> (personalized weights)")
     p.add_argument("--data-root", default=".", help="folder the samples.json paths are relative to (results/)")
-    p.add_argument("--root", default=None, help="repository root (relative model paths)")
     p.add_argument("--work", required=True, help="resumable state folder, kept across runs")
     p.add_argument("--out", required=True)
     args = p.parse_args(argv)
@@ -69,7 +68,7 @@ def main(argv=None):
 
         backend = from_dict(DiffusionConfig, json.loads(args.backend), prefix="diffusion")
         guidance = GuidanceModel.load(backend, args.controlbooth if cfg.personalized else None,
-                                      pose_conditioning=cfg.sds.skeleton, root=Path(args.root) if args.root else None)
+                                      pose_conditioning=cfg.sds.skeleton)
     trainer = BoothAvatar(cfg, nerf_cfg, body, guidance=guidance, album=album, class_word=meta["class_word"], token=meta["token"])
     val_dir = Path(args.work) / "validation"
     cams = validation_cameras(body, cfg.train.validation_size)

@@ -28,26 +28,24 @@ def main(argv=None):
     p.add_argument("--body", default="{}", help="resolved `body` config as JSON (sample-grid skeletons)")
     p.add_argument("--priors", default=None, help="prior set folder (needed unless lambda_cppl is 0)")
     p.add_argument("--data-root", default=".", help="folder the samples.json paths are relative to (results/)")
-    p.add_argument("--root", default=None, help="repository root (relative model paths)")
     p.add_argument("--work", required=True, help="checkpoint folder, kept across runs")
     p.add_argument("--out", required=True)
     args = p.parse_args(argv)
     common.start(args)
     cfg = common.parse_params(ControlBoothConfig, args.params, "controlbooth")
     backend = from_dict(DiffusionConfig, json.loads(args.backend), prefix="diffusion")
-    root = Path(args.root) if args.root else None
     started = time.time()
     meta = json.loads(Path(args.samples).read_text())
     album = load_album(Path(args.samples), Path(args.data_root), cfg.resolution, cfg.crop_margin, cfg.background, cfg.use_head_data)
     priors = load_priors(Path(args.priors), cfg.resolution) if cfg.lambda_cppl > 0 and args.priors else None
-    trainer = ControlBooth(cfg, backend, album, priors, root=root)
+    trainer = ControlBooth(cfg, backend, album, priors)
     history = trainer.train(Path(args.work))
     with atomic_dir(args.out) as tmp:
         weights = trainer.save_weights(tmp)
         del trainer
         write_loss_log(history, tmp)
         body = common.parse_params(BodyConfig, args.body, "body")
-        prompts = sample_grid(backend, tmp, cfg, meta["token"], meta["class_word"], tmp / "samples.png", root, body=body)
+        prompts = sample_grid(backend, tmp, cfg, meta["token"], meta["class_word"], tmp / "samples.png", body=body)
         write_json(tmp / "manifest.json", common.manifest(
             "controlbooth", cfg, cfg.seed, started, backend=json.loads(args.backend), kind=cfg.finetune,
             weights=weights, token=meta["token"], class_word=meta["class_word"], steps=len(history),

@@ -1,4 +1,4 @@
-"""Rule `prior_poses`: priors_poses/<n>_<size>_<seed>/ skeleton maps of random plausible poses (CPPL)."""
+"""Rule `prior_poses`: prior_poses/<n>_<size>_<seed>/ skeleton maps of random plausible poses (CPPL)."""
 
 import time
 from pathlib import Path

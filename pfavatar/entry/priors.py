@@ -1,6 +1,6 @@
 """Rule `priors`: CPPL prior images from the frozen base model + ControlNet -> priors/<class>_<hash>/.
 
-The skeleton maps come from --poses: the body model's priors_poses/<n>_<size>_<seed>/ (rule
+The skeleton maps come from --poses: the body model's prior_poses/<n>_<size>_<seed>/ (rule
 prior_poses, `priors.poses: body`) or the user's folder named by `priors.poses`.
 """
 
@@ -35,7 +35,6 @@ def main(argv=None):
     p.add_argument("--class-word", required=True)
     p.add_argument("--pose-conditioning", choices=("true", "false"), default="true")
     p.add_argument("--poses", default=None, help="skeleton-map folder (default: priors.poses unless it is `body`)")
-    p.add_argument("--root", default=None, help="repository root (relative model paths)")
     p.add_argument("--out", required=True)
     args = p.parse_args(argv)
     common.start(args)
@@ -45,7 +44,7 @@ def main(argv=None):
     poses = Path(args.poses) if args.poses else None
     started = time.time()
     with atomic_dir(args.out) as tmp:
-        items = generate_priors(cfg, backend, args.class_word, pose, tmp, Path(args.root) if args.root else None, poses)
+        items = generate_priors(cfg, backend, args.class_word, pose, tmp, poses_dir=poses)
         write_json(tmp / "manifest.json", common.manifest(
             "priors", cfg, cfg.seed, started, backend=json.loads(args.backend), class_word=args.class_word,
             pose_conditioning=pose, images=len(items), poses=_poses_provenance(poses or Path(cfg.poses)),

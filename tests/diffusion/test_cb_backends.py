@@ -1,5 +1,7 @@
 """Backends: the tiny model loads through the local-folder path; missing weights name the key."""
 
+import time
+
 import pytest
 import torch
 
@@ -41,11 +43,37 @@ def test_incomplete_folder_gives_clear_error(tmp_path):
         load_components(cfg, pose_conditioning=False)
 
 
-def test_uncached_hub_id_offline_gives_clear_error(tmp_path, monkeypatch):
+def test_uncached_hub_id_offline_fails_at_once_naming_key_and_demo_profile(tmp_path, monkeypatch):
+    from huggingface_hub import constants
+
     monkeypatch.setenv("HF_HUB_OFFLINE", "1")
-    monkeypatch.setenv("HF_HOME", str(tmp_path / "hf"))
-    src, local = resolve_source("someone/not-a-cached-model", "diffusion.base_model", DiffusionConfig())
-    assert local  # offline: never touch the network
+    monkeypatch.setattr(constants, "HF_HUB_CACHE", str(tmp_path / "hub"))
     cfg = DiffusionConfig(base_model="someone/not-a-cached-model", tiny_cache=str(tmp_path))
-    with pytest.raises(PfavatarError, match=r"diffusion\.base_model"):
+    with pytest.raises(PfavatarError, match=r"diffusion\.base_model: 'someone/not-a-cached-model' is not in the local .*HF_HUB_OFFLINE.*profile: demo"):
         load_components(cfg, pose_conditioning=False)
+
+
+def test_unreachable_hub_fails_within_seconds(tmp_path, monkeypatch):
+    from huggingface_hub import constants
+
+    monkeypatch.delenv("HF_HUB_OFFLINE", raising=False)
+    monkeypatch.setattr(constants, "HF_HUB_CACHE", str(tmp_path / "hub"))
+    monkeypatch.setattr(constants, "ENDPOINT", "http://127.0.0.1:9")  # nothing listens: refused at once
+    started = time.monotonic()
+    with pytest.raises(PfavatarError, match=r"diffusion\.controlnet: .*the hub \(127\.0\.0\.1:9\) cannot be reached"):
+        resolve_source("someone/some-controlnet", "diffusion.controlnet", DiffusionConfig())
+    assert time.monotonic() - started < 5
+
+
+def test_cached_hub_id_loads_offline(tmp_path, monkeypatch):
+    from huggingface_hub import constants
+
+    monkeypatch.delenv("HF_HUB_OFFLINE", raising=False)
+    monkeypatch.setattr(constants, "HF_HUB_CACHE", str(tmp_path / "hub"))
+    monkeypatch.setattr(constants, "ENDPOINT", "http://127.0.0.1:9")
+    repo = tmp_path / "hub" / "models--someone--cached-model"
+    (repo / "refs").mkdir(parents=True)
+    (repo / "refs" / "main").write_text("0" * 40)
+    (repo / "snapshots" / ("0" * 40)).mkdir(parents=True)
+    (repo / "snapshots" / ("0" * 40) / "model_index.json").write_text("{}")
+    assert resolve_source("someone/cached-model", "diffusion.base_model", DiffusionConfig()) == ("someone/cached-model", True)

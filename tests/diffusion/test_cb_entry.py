@@ -18,7 +18,7 @@ from cb_support import RES
 
 def test_priors_entry_reads_the_body_models_prior_poses(backend, tmp_path):
     """`priors.poses: body`: the prior set's skeletons and views are rule prior_poses' folder's."""
-    poses = tmp_path / "priors_poses" / "2_64_0"
+    poses = tmp_path / "prior_poses" / "2_64_0"
     write_prior_poses(poses, body_for(), n=2, size=64, seed=0)
     params = json.dumps({"num_images": 2, "resolution": 64, "steps": 2, "batch_size": 2, "poses": "body"})
     bj = json.dumps(to_dict(backend))
@@ -43,7 +43,7 @@ def test_priors_entry_without_the_body_folder_is_one_clear_line(backend, tmp_pat
                                  "--out", str(tmp_path / "o")])
     assert exc.value.code == 2
     err = capsys.readouterr().err.strip().splitlines()[-1]
-    assert err.startswith("pfavatar: error: priors.poses = body") and "priors_poses/2_64_0" in err
+    assert err.startswith("pfavatar: error: priors.poses = body") and "prior_poses/2_64_0" in err
     assert not (tmp_path / "o").exists()
 
 

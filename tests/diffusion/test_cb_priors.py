@@ -56,7 +56,7 @@ def test_prior_set_name_is_per_class_and_setting():
 
 
 def test_body_poses_need_the_body_models_folder(backend, tmp_path):
-    with pytest.raises(InputError, match=r"priors_poses/3_64_7"):
+    with pytest.raises(InputError, match=r"prior_poses/3_64_7"):
         generate_priors(PriorsConfig(num_images=3, resolution=64, seed=7), backend, "woman", True, tmp_path / "o")
     with pytest.raises(ValueError, match="64"):
         PriorsConfig(resolution=32)  # smaller than rule prior_poses draws

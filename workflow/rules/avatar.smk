@@ -4,12 +4,6 @@
 #   avatar/<subject>/       the deliverable: NeRF, 4 GT-protocol views + masks, turntable.mp4, avatar.glb, summary.png, evaluation.json
 
 
-def fit_params(wildcards):
-    """The `boothavatar.album.fit` section alone: other BoothAvatar edits do not refit."""
-    section = settings.stage_dict(config, "boothavatar", wildcards.subject)
-    return json.dumps((section.get("album") or {}).get("fit") or {}, sort_keys=True)
-
-
 rule bodyfit:
     input:
         prep="prep/{subject}",
@@ -17,9 +11,12 @@ rule bodyfit:
     output:
         directory("bodyfit/{subject}"),
     params:
-        cfg=fit_params,
-        body=stage_params("body"),
+        cfg=stage_json("boothavatar", section=("album", "fit")),
+        body=stage_json("body"),
+        digest=digests("boothavatar", "body", sections={"boothavatar": ("album", "fit")}),
         album=album,
+    conda:
+        "../../envs/pfavatar.yaml"
     log:
         "logs/bodyfit/{subject}.log",
     benchmark:
@@ -28,7 +25,7 @@ rule bodyfit:
     resources:
         mem_mb=4000,
     shell:
-        "{PY} pfavatar.entry.bodyfit --params {params.cfg:q} --body {params.body:q} --samples {input.prep}/samples.json"
+        "python -m pfavatar.entry.bodyfit --params {params.cfg:q} --body {params.body:q} --samples {input.prep}/samples.json"
         " --data-root . --album {params.album:q} --threads {threads} --out {output} --log {log}"
 
 
@@ -40,11 +37,13 @@ rule boothavatar:
     output:
         directory("boothavatar/{subject}"),
     params:
-        cfg=stage_params("boothavatar"),
-        nerf=stage_params("nerf"),
-        body=stage_params("body"),
-        backend=stage_params("diffusion"),
-        root=str(ROOT),
+        cfg=stage_json("boothavatar"),
+        nerf=stage_json("nerf"),
+        body=stage_json("body"),
+        backend=stage_json("diffusion"),
+        digest=digests("boothavatar", "nerf", "body", "diffusion"),
+    conda:
+        "../../envs/pfavatar.yaml"
     log:
         "logs/boothavatar/{subject}.log",
     benchmark:
@@ -54,10 +53,10 @@ rule boothavatar:
         mem_mb=16000,
         gpu=1,
     shell:
-        "{PY} pfavatar.entry.boothavatar --params {params.cfg:q} --nerf {params.nerf:q} --body {params.body:q}"
+        "python -m pfavatar.entry.boothavatar --params {params.cfg:q} --nerf {params.nerf:q} --body {params.body:q}"
         " --backend {params.backend:q} --samples {input.prep}/samples.json --fit {input.bodyfit}/fit.json"
         " --controlbooth {input.controlbooth}"
-        " --data-root . --root {params.root:q} --work work/boothavatar/{wildcards.subject} --threads {threads}"
+        " --data-root . --work work/boothavatar/{wildcards.subject} --threads {threads}"
         " --out {output} --log {log}"
 
 
@@ -70,10 +69,13 @@ rule render:
     output:
         directory("avatar/{subject}"),
     params:
-        cfg=stage_params("render"),
-        nerf=stage_params("nerf"),
-        body=stage_params("body"),
+        cfg=stage_json("render"),
+        nerf=stage_json("nerf"),
+        body=stage_json("body"),
+        digest=digests("render", "nerf", "body"),
         album=album,
+    conda:
+        "../../envs/pfavatar.yaml"
     log:
         "logs/render/{subject}.log",
     benchmark:
@@ -82,6 +84,6 @@ rule render:
     resources:
         mem_mb=8000,
     shell:
-        "{PY} pfavatar.entry.render_avatar --params {params.cfg:q} --nerf {params.nerf:q} --body {params.body:q}"
+        "python -m pfavatar.entry.render_avatar --params {params.cfg:q} --nerf {params.nerf:q} --body {params.body:q}"
         " --avatar {input.avatar} --prep {input.prep} --controlbooth {input.controlbooth} --album {params.album:q}"
         " --threads {threads} --out {output} --log {log}"

@@ -3,13 +3,6 @@
 #                 body-fit accuracy against the synthetic ground truth, wall time per stage
 
 
-def bench_subjects(wildcards):
-    sets = settings.bench_config(config).sets
-    if wildcards.bench_set not in sets:
-        raise WorkflowError(f"bench/{wildcards.bench_set}: no such set under bench.sets; known: {sorted(sets)}")
-    return sets[wildcards.bench_set]
-
-
 rule bench:
     input:
         avatar=lambda wc: [f"avatar/{s}" for s in bench_subjects(wc)],
@@ -18,6 +11,8 @@ rule bench:
         directory("bench/{bench_set}"),
     params:
         subjects=lambda wc: json.dumps({s: synth_name(s) for s in bench_subjects(wc)}),
+    conda:
+        "../../envs/pfavatar.yaml"
     log:
         "logs/bench/{bench_set}.log",
     benchmark:
@@ -28,5 +23,5 @@ rule bench:
     resources:
         mem_mb=1000,
     shell:
-        "{PY} pfavatar.entry.bench --set {wildcards.bench_set} --subjects {params.subjects:q} --results ."
+        "python -m pfavatar.entry.bench --set {wildcards.bench_set} --subjects {params.subjects:q} --results ."
         " --out {output} --log {log}"

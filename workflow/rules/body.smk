@@ -1,39 +1,16 @@
 # Body model, synthetic OOTD albums and CPPL prior skeletons.
 #   data/synth/{name}                  a synthetic album with 3D ground truth (under results/)
-#   priors_poses/{n}_{size}_{seed}     skeleton maps of random plausible poses (PNG + JSON per map)
-
-
-def _body_params(wildcards):
-    return json.dumps(settings.stage_dict(config, "body"), sort_keys=True)
-
-
-def _synth_params(wildcards):
-    """The synth config of album {name}: a subject of that name gets its profile/overrides."""
-    subject = wildcards.name if wildcards.name in (config.get("subjects") or {}) else None
-    return json.dumps(settings.stage_dict(config, "synth", subject), sort_keys=True)
-
-
-def synth_name(subject):
-    """The synthetic album name of a subject whose album is under data/synth/<name>/, else None."""
-    path = settings.album_path(config, subject, ROOT)
-    synth_root = RESULTS / "data" / "synth"
-    if path.is_relative_to(synth_root) and path != synth_root:
-        return path.relative_to(synth_root).parts[0]
-    return None
-
-
-def synth_album(wildcards):
-    """For rules that read a subject's album: the synth rule's output when that album is
-    synthetic, else nothing."""
-    name = synth_name(wildcards.subject)
-    return [f"data/synth/{name}"] if name else []
+#   prior_poses/{n}_{size}_{seed}      skeleton maps of random plausible poses (PNG + JSON per map)
 
 
 rule synth:
     output:
         directory("data/synth/{name}"),
     params:
-        cfg=_synth_params,
+        cfg=stage_json("synth", subject=synth_subject),
+        digest=digests("synth", subject=synth_subject),
+    conda:
+        "../../envs/pfavatar.yaml"
     log:
         "logs/synth/{name}.log",
     benchmark:
@@ -44,15 +21,18 @@ rule synth:
     resources:
         mem_mb=3000,
     shell:
-        "{PY} pfavatar.entry.synth --params {params.cfg:q} --name {wildcards.name} --out {output} "
+        "python -m pfavatar.entry.synth --params {params.cfg:q} --name {wildcards.name} --out {output} "
         "--threads {threads} --log {log}"
 
 
 rule prior_poses:
     output:
-        directory("priors_poses/{n}_{size}_{seed}"),
+        directory("prior_poses/{n}_{size}_{seed}"),
     params:
-        cfg=_body_params,
+        cfg=stage_json("body", subject=None),
+        digest=digests("body", subject=None),
+    conda:
+        "../../envs/pfavatar.yaml"
     log:
         "logs/prior_poses/{n}_{size}_{seed}.log",
     benchmark:
@@ -65,5 +45,5 @@ rule prior_poses:
     resources:
         mem_mb=3000,
     shell:
-        "{PY} pfavatar.entry.prior_poses --params {params.cfg:q} --n {wildcards.n} --size {wildcards.size} "
+        "python -m pfavatar.entry.prior_poses --params {params.cfg:q} --n {wildcards.n} --size {wildcards.size} "
         "--seed {wildcards.seed} --out {output} --threads {threads} --log {log}"

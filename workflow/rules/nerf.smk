@@ -12,6 +12,8 @@ rule nerf_fit:
             settings.stage_dict(config, "nerf", wc.name if wc.name in (config.get("subjects") or {}) else None),
             sort_keys=True,
         ),
+    conda:
+        "../../envs/pfavatar.yaml"
     log:
         "logs/nerf_fit/{name}.log",
     benchmark:
@@ -23,4 +25,4 @@ rule nerf_fit:
         mem_mb=4000,
         gpu=1,
     shell:
-        "{PY} pfavatar.entry.nerf_fit --params {params.cfg:q} --album {input} --out {output} --log {log}"
+        "python -m pfavatar.entry.nerf_fit --params {params.cfg:q} --album {input} --out {output} --log {log}"

@@ -1,20 +1,6 @@
 # Stage-1 preprocessing: ingest -> segment -> pose -> crops -> captions -> prep/<subject>.
 
 
-def album_files(wildcards):
-    """Every album file (hidden ones skipped), so an added or edited photo reruns ingest."""
-    from pfavatar.io.album import list_album
-
-    folder = Path(album(wildcards))
-    return [str(p) for p in list_album(folder)] if folder.is_dir() else []
-
-
-def captions_file(wildcards):
-    """The optional per-image captions file next to the album folder."""
-    path = Path(album(wildcards)).parent / settings.stage_config(config, "captions", wildcards.subject).file
-    return [str(path)] if path.is_file() else []
-
-
 rule ingest:
     input:
         album_files,
@@ -22,8 +8,11 @@ rule ingest:
     output:
         directory("ingest/{subject}"),
     params:
-        cfg=stage_params("ingest"),
+        cfg=stage_json("ingest"),
+        digest=digests("ingest"),
         album=album,
+    conda:
+        "../../envs/pfavatar.yaml"
     log:
         "logs/ingest/{subject}.log",
     benchmark:
@@ -32,7 +21,7 @@ rule ingest:
     resources:
         mem_mb=2000,
     shell:
-        "{PY} pfavatar.entry.ingest --params {params.cfg:q} --album {params.album:q} --out {output} --log {log}"
+        "python -m pfavatar.entry.ingest --params {params.cfg:q} --album {params.album:q} --out {output} --log {log}"
 
 
 rule segment:
@@ -41,7 +30,10 @@ rule segment:
     output:
         directory("segment/{subject}"),
     params:
-        cfg=stage_params("segment"),
+        cfg=stage_json("segment"),
+        digest=digests("segment"),
+    conda:
+        "../../envs/pfavatar.yaml"
     log:
         "logs/segment/{subject}.log",
     benchmark:
@@ -50,7 +42,7 @@ rule segment:
     resources:
         mem_mb=3000,
     shell:
-        "{PY} pfavatar.entry.segment --params {params.cfg:q} --ingest {input} --out {output} --log {log}"
+        "python -m pfavatar.entry.segment --params {params.cfg:q} --ingest {input} --out {output} --log {log}"
 
 
 rule pose:
@@ -60,7 +52,10 @@ rule pose:
     output:
         directory("pose/{subject}"),
     params:
-        cfg=stage_params("pose"),
+        cfg=stage_json("pose"),
+        digest=digests("pose"),
+    conda:
+        "../../envs/pfavatar.yaml"
     log:
         "logs/pose/{subject}.log",
     benchmark:
@@ -69,7 +64,7 @@ rule pose:
     resources:
         mem_mb=3000,
     shell:
-        "{PY} pfavatar.entry.pose --params {params.cfg:q} --ingest {input.ingest} --segment {input.segment}"
+        "python -m pfavatar.entry.pose --params {params.cfg:q} --ingest {input.ingest} --segment {input.segment}"
         " --out {output} --log {log}"
 
 
@@ -81,7 +76,10 @@ rule crops:
     output:
         directory("crops/{subject}"),
     params:
-        cfg=stage_params("crops"),
+        cfg=stage_json("crops"),
+        digest=digests("crops"),
+    conda:
+        "../../envs/pfavatar.yaml"
     log:
         "logs/crops/{subject}.log",
     benchmark:
@@ -90,7 +88,7 @@ rule crops:
     resources:
         mem_mb=2000,
     shell:
-        "{PY} pfavatar.entry.crops --params {params.cfg:q} --ingest {input.ingest} --segment {input.segment}"
+        "python -m pfavatar.entry.crops --params {params.cfg:q} --ingest {input.ingest} --segment {input.segment}"
         " --pose {input.pose} --out {output} --log {log}"
 
 
@@ -103,9 +101,12 @@ rule captions:
     output:
         "captions/{subject}/captions.json",
     params:
-        cfg=stage_params("captions"),
-        subject=lambda wc: json.dumps(to_dict(settings.subject_config(config, wc.subject)), sort_keys=True),
+        cfg=stage_json("captions"),
+        digest=digests("captions"),
+        subject=subject_words,
         overrides=lambda wc, input: input.overrides[0] if input.overrides else "",
+    conda:
+        "../../envs/pfavatar.yaml"
     log:
         "logs/captions/{subject}.log",
     benchmark:
@@ -114,7 +115,7 @@ rule captions:
     resources:
         mem_mb=2000,
     shell:
-        "{PY} pfavatar.entry.captions --params {params.cfg:q} --subject-params {params.subject:q}"
+        "python -m pfavatar.entry.captions --params {params.cfg:q} --subject-params {params.subject:q}"
         " --ingest {input.ingest} --pose {input.pose} --crops {input.crops} --overrides={params.overrides:q}"
         " --out {output} --log {log}"
 
@@ -131,6 +132,8 @@ rule prep:
     params:
         token=lambda wc: settings.stage_config(config, "captions", wc.subject).token,
         class_word=lambda wc: settings.subject_config(config, wc.subject).class_word,
+    conda:
+        "../../envs/pfavatar.yaml"
     log:
         "logs/prep/{subject}.log",
     benchmark:
@@ -139,6 +142,6 @@ rule prep:
     resources:
         mem_mb=2000,
     shell:
-        "{PY} pfavatar.entry.prep --subject {wildcards.subject} --token {params.token} --class-word {params.class_word:q}"
+        "python -m pfavatar.entry.prep --subject {wildcards.subject} --token {params.token} --class-word {params.class_word:q}"
         " --ingest {input.ingest} --segment {input.segment} --pose {input.pose} --crops {input.crops}"
         " --captions {input.captions} --out {output} --log {log}"
