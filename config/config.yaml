@@ -39,6 +39,7 @@ subjects:
 
 paths:
   results: results                # where every output goes (relative to the repository root, or absolute)
+  data: data                      # albums of subjects without an album path: <data>/<subject>/images (any such folder is a subject)
 
 bench:                            # benchmark sets: snakemake --cores 2 bench/<set> -> bench/<set>/table.md + table.csv
   sets:                           # set name -> its subjects (each under subjects:); one table row per subject, plus their mean
@@ -182,7 +183,7 @@ controlbooth:               # stage 1: personalize the pose-aware model on the a
   use_head_data: true       # head crops as extra instance data (false = the paper's "without head data" ablation)
   pose_conditioning: true   # false = the paper's vanilla DreamBooth ablation: no ControlNet, class-prompt priors
   gradient_checkpointing: false  # trade compute for memory
-  checkpoint_every: 100     # resumable checkpoint every N steps, in results/work/controlbooth/<subject>/ (0 = never)
+  checkpoint_every: 100     # resumable checkpoint every N steps, in results/work/controlbooth/<subject>/ (0 = never); removed once the stage has finished
   checkpoints_keep: 2       # how many checkpoints to keep
   seed: 0                   # seed of LoRA init, batch draws, noise and timesteps
   sample_views: [front, side, back, apose]  # novel poses and views of the sample grid
@@ -245,7 +246,7 @@ boothavatar:                # stage 2: distil the canonical NeRF avatar -> booth
     lr: 0.01                # Adam learning rate of hash grid and MLPs; schedulable: a number or {kind: linear|step|cosine, points: [[where, value], ...], unit: fraction|step}
     resolution: {kind: step, points: [[0.0, 64], [0.25, 128], [0.5, 256], [0.75, 512]]}  # NeRF render side (px) over training: multi-resolution (a number = ablation "one fixed resolution")
     unet_resolution: 512    # renders are upsampled to this side for the VAE/UNet (tiny backend: 64)
-    checkpoint_every: 500   # steps between resumable checkpoints (0 = only at the end)
+    checkpoint_every: 500   # steps between resumable checkpoints (0 = none); removed once the stage has finished
     validate_every: 500     # steps between validation renders (0 = never)
     validation_size: 128    # side of validation renders
     log_every: 25           # steps between log lines

@@ -32,6 +32,7 @@ class SubjectConfig:
 @dataclass(frozen=True)
 class PathsConfig:
     results: str = "results"  # where every output goes (relative to the repository root, or absolute)
+    data: str = "data"  # where albums of subjects without an album path live: <data>/<subject>/images
 
 
 @dataclass(frozen=True)
@@ -73,8 +74,8 @@ def album_path(config: dict, subject: str, root: Path) -> Path:
     """The subject's album folder; "{results}" in the path stands for paths.results
     (synthetic albums are generated there)."""
     sub = subject_config(config, subject)
-    results = from_dict(PathsConfig, config.get("paths"), prefix="paths").results
-    raw = (sub.album or f"data/{subject}/images").replace("{results}", results)
+    paths = from_dict(PathsConfig, config.get("paths"), prefix="paths")
+    raw = (sub.album or f"{paths.data}/{subject}/images").replace("{results}", paths.results)
     return (root / raw).resolve()
 
 
@@ -134,15 +135,15 @@ def anchored(stage: str, raw: dict, root: Path) -> dict:
     return out
 
 
-def digest(resolved: dict) -> str:
+def digest(resolved: Any) -> str:
     """A short, stable digest of a stage's resolved config: what the workflow tracks, so a
     rerun reason stays one line."""
     return config_hash(resolved)[:10]
 
 
 def flatten(tree: Any, prefix: str) -> dict[str, Any]:
-    """Nested mappings -> {"a.b.c": leaf}; lists are leaves."""
-    if not isinstance(tree, dict) or not tree:
+    """Nested mappings -> {"a.b.c": leaf}; lists are leaves, empty mappings have no keys."""
+    if not isinstance(tree, dict):
         return {prefix: tree}
     out: dict[str, Any] = {}
     for key, value in tree.items():

@@ -23,7 +23,8 @@ try:
 except ConfigError as exc:
     raise WorkflowError(f"config/config.yaml: {exc}") from None
 
-RESULTS = (ROOT / settings.PathsConfig(**(config.get("paths") or {})).results).resolve()
+PATHS = settings.PathsConfig(**(config.get("paths") or {}))
+RESULTS = (ROOT / PATHS.results).resolve()
 SUBJECT = r"[A-Za-z][A-Za-z0-9_-]{0,63}"
 CONFIGURED = set(config.get("subjects") or {})
 
@@ -44,7 +45,7 @@ _ANNOUNCED = set()
 
 
 def album(wildcards):
-    """The subject's album folder. A folder under data/<subject>/images is a subject even
+    """The subject's album folder. A folder <paths.data>/<subject>/images is a subject even
     without a config entry (defaults apply; said once per run)."""
     subject = wildcards.subject
     path = settings.album_path(config, subject, ROOT)
@@ -53,7 +54,7 @@ def album(wildcards):
         if not path.is_dir():
             raise WorkflowError(
                 f"{subject}: no album folder {path} and no subjects.{subject} entry in config/config.yaml. "
-                f"Put the photos in data/{subject}/images/, or add the subject under subjects: with its album path"
+                f"Put the photos in {PATHS.data}/{subject}/images/, or add the subject under subjects: with its album path"
             )
         print(
             f"pfavatar: subject {subject!r} has no entry in config/config.yaml; using the defaults "
@@ -84,14 +85,16 @@ def synth_album(wildcards):
     return [f"data/synth/{name}"] if name else []
 
 
-def album_files(wildcards):
-    """Every file of a user's album (hidden ones skipped), so an added or edited photo reruns
-    ingest. A synthetic album is tracked as the synth rule's folder instead (its files do not
-    exist when the DAG is first built)."""
+def album_state(wildcards):
+    """Param (tracked) of a user's album: a digest of its file names, sizes and times, so an
+    added, removed or edited photo reruns ingest. (Listing the files as inputs would break on
+    names that look like wildcards.) A synthetic album is the synth rule's output instead."""
     if synth_name(wildcards.subject):
-        return []
+        return "album: synthetic"
     folder = Path(album(wildcards))
-    return [str(p) for p in list_album(folder)] if folder.is_dir() else []
+    files = list_album(folder) if folder.is_dir() else []
+    stamp = [(str(p.relative_to(folder)), p.stat().st_size, p.stat().st_mtime_ns) for p in files]
+    return f"album:{settings.digest(stamp)} ({len(files)} files)"
 
 
 def captions_file(wildcards):
@@ -191,8 +194,8 @@ def prior_set(subject):
 
 
 def _album_folders():
-    """Subjects that exist as data/<subject>/images without a config entry."""
-    data = ROOT / "data"
+    """Subjects that exist as <paths.data>/<subject>/images without a config entry."""
+    data = ROOT / PATHS.data
     if not data.is_dir():
         return []
     return [p.name for p in sorted(data.iterdir()) if (p / "images").is_dir() and p.name not in CONFIGURED and settings.SAFE_NAME.match(p.name)]

@@ -48,7 +48,7 @@ class TrainConfig:
     lr: Schedulable = 0.01  # Adam learning rate of hash grid and MLPs (schedulable)
     resolution: Schedulable = ScheduleConfig("step", ((0.0, 64.0), (0.25, 128.0), (0.5, 256.0), (0.75, 512.0)))  # NeRF render side in pixels (schedulable; multi-resolution)
     unet_resolution: int = 512  # renders are upsampled to this side for the VAE/UNet
-    checkpoint_every: int = 500  # steps between resumable checkpoints (0 = only at the end)
+    checkpoint_every: int = 500  # steps between resumable checkpoints (0 = none; a finished run keeps none)
     validate_every: int = 500  # steps between validation renders (0 = never)
     validation_size: int = 128  # side of validation renders
     log_every: int = 25  # steps between log lines
@@ -217,9 +217,9 @@ class BoothAvatar:
 
     def train(self, work: Path, validate: Callable[[int], None] | None = None, stop_after: int | None = None,
               fingerprint: str = "") -> list[dict]:
-        """Run to `train.steps`, resuming from `work/state` when it was saved with the same
-        `fingerprint` (a hash of what the run depends on: a changed config or body fit starts
-        over). `stop_after` ends early (tests)."""
+        """Run to `train.steps`, resuming from `work/state` when an interrupted run saved it with
+        the same `fingerprint` (a hash of what the run depends on: a changed config, body or fit
+        starts over). `stop_after` ends early (tests)."""
         cfg = self.cfg.train
         state = Path(work) / "state"
         if has_state(state) and not has_state(state, fingerprint):
@@ -240,8 +240,8 @@ class BoothAvatar:
                          " ".join(f"{k} {v:.4g}" for k, v in row.items() if isinstance(v, float)))
             if validate is not None and cfg.validate_every and self.step % cfg.validate_every == 0:
                 validate(self.step)
-            if (cfg.checkpoint_every and self.step % cfg.checkpoint_every == 0) or self.step == cfg.steps:
-                self._save(state, fingerprint)
+            if cfg.checkpoint_every and self.step % cfg.checkpoint_every == 0 and self.step < cfg.steps:
+                self._save(state, fingerprint)  # never at the end: a finished run leaves nothing to resume
             if stop_after is not None and self.step >= stop_after:
                 break
         bar.close()

@@ -308,8 +308,8 @@ class ControlBooth:
             bar.set_postfix(loss=f"{row['loss']:.4f}")
             if self.step % 25 == 0 or self.step == end:
                 log.info("step %d loss %.5f rec %.5f cppl %.5f", self.step, row["loss"], row["rec"], row["cppl"])
-            if work_dir is not None and cfg.checkpoint_every > 0 and self.step % cfg.checkpoint_every == 0:
-                self.save_checkpoint(Path(work_dir))
+            if work_dir is not None and cfg.checkpoint_every > 0 and self.step % cfg.checkpoint_every == 0 and self.step < cfg.max_steps:
+                self.save_checkpoint(Path(work_dir))  # never at the end: a finished run leaves nothing to resume
         bar.close()
         return self.history
 

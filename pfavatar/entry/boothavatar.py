@@ -96,6 +96,7 @@ def main(argv=None):
             album_photos_used=len(album.entries) if album is not None else 0, fit_source=fit.source,
             final={k: v for k, v in history[-1].items() if isinstance(v, float)} if history else {},
         ))
+    common.clear_work(args.work)
 
 
 if __name__ == "__main__":

@@ -11,6 +11,7 @@ import argparse
 import json
 import logging
 import platform
+import shutil
 import sys
 import time
 from importlib import metadata
@@ -52,7 +53,10 @@ def setup_logging(path: str | None) -> None:
 
 
 def parse_params(cls: type, params_json: str, stage: str):
-    return from_dict(cls, json.loads(params_json), prefix=stage)
+    """The stage's typed config; logged in full (the workflow tracks only its digest)."""
+    cfg = from_dict(cls, json.loads(params_json), prefix=stage)
+    log.info("%s config %s: %s", stage, config_hash(cfg)[:10], json.dumps(to_dict(cfg), sort_keys=True))
+    return cfg
 
 
 def manifest(stage: str, cfg: Any, seed: int | None, started: float, **extra) -> dict:
@@ -76,6 +80,11 @@ def manifest(stage: str, cfg: Any, seed: int | None, started: float, **extra) ->
         "versions": versions,
         **extra,
     }
+
+
+def clear_work(work: str | Path) -> None:
+    """Remove a finished stage's resumable state: it must never pass for an interrupted run's."""
+    shutil.rmtree(work, ignore_errors=True)
 
 
 def run(main: Callable[[list[str] | None], None], argv: list[str] | None = None) -> None:

@@ -53,6 +53,7 @@ def main(argv=None):
             priors=str(args.priors) if priors is not None else None, sample_prompts=prompts,
             final_loss={k: history[-1][k] for k in ("loss", "rec", "cppl")},
         ))
+    common.clear_work(args.work)
 
 
 if __name__ == "__main__":

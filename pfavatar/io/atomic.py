@@ -21,6 +21,12 @@ def _umask() -> int:
     return mask
 
 
+def _prefix(path: Path) -> str:
+    """Temporary names start with a short form of the target's (a long name plus the random
+    part would pass the file system's 255-byte limit)."""
+    return f".{path.name[:32]}."
+
+
 def _publish(tmp: Path, mode: int) -> None:
     """mkstemp/mkdtemp create private (0600/0700) entries: give them the usual permissions."""
     os.chmod(tmp, mode & ~_umask())
@@ -31,7 +37,7 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     """Yield a temporary path next to `path`; on success move it into place."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp" + path.suffix, dir=path.parent)
+    fd, tmp = tempfile.mkstemp(prefix=_prefix(path), suffix=".tmp" + path.suffix, dir=path.parent)
     os.close(fd)
     tmp_path = Path(tmp)
     try:
@@ -48,7 +54,7 @@ def atomic_dir(path: str | Path) -> Iterator[Path]:
     """Yield an empty temporary folder; on success it replaces `path` as a whole."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent))
+    tmp = Path(tempfile.mkdtemp(prefix=_prefix(path), suffix=".tmp", dir=path.parent))
     try:
         yield tmp
         _publish(tmp, 0o777)

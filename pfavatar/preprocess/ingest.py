@@ -6,6 +6,7 @@ and skipped; the stage stops only when fewer than `min_images` usable photos rem
 
 from __future__ import annotations
 
+import hashlib
 import logging
 import re
 from dataclasses import dataclass
@@ -30,9 +31,14 @@ class IngestConfig:
             raise ValueError("max_side >= 64, min_side >= 1 and min_images >= 1 are required")
 
 
+ID_MAX = 64
+
+
 def image_id(path: Path, taken: set[str]) -> str:
     """A safe, unique id from the file name (used for every artifact of the photo)."""
     base = re.sub(r"[^A-Za-z0-9_-]+", "_", path.stem).strip("_") or "image"
+    if len(base) > ID_MAX:  # artifact names add suffixes; file systems stop at 255 bytes
+        base = f"{base[:ID_MAX - 9]}_{hashlib.sha256(path.name.encode('utf-8', 'surrogateescape')).hexdigest()[:8]}"
     candidate, n = base, 1
     while candidate in taken:
         n += 1

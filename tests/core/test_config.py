@@ -95,3 +95,12 @@ def test_bench_sets_are_checked():
             settings.validate({**config, "bench": {"sets": sets}})
     with pytest.raises(ConfigError, match="unknown config key bench.set"):
         settings.validate({**config, "bench": {"set": {}}})
+
+
+def test_config_changes_name_each_changed_key():
+    from pfavatar.settings import config_changes
+
+    old = {"sds": {"guidance_scale": 7.5}, "train": {"steps": 10}}
+    new = {"sds": {"guidance_scale": 5.0}, "train": {"steps": 10, "seed": 0}}  # seed 0 is the default
+    assert config_changes("boothavatar", old, new) == ["boothavatar.sds.guidance_scale: 7.5 -> 5.0"]
+    assert config_changes("body", {}, {"shape": {"height": 0.6}}) == ["body.shape.height: '(unset)' -> 0.6"]

@@ -3,13 +3,13 @@
 
 rule ingest:
     input:
-        album_files,
         synth_album,
     output:
         directory("ingest/{subject}"),
     params:
         cfg=stage_json("ingest"),
         digest=digests("ingest"),
+        album_state=album_state,
         album=album,
     conda:
         "../../envs/pfavatar.yaml"
