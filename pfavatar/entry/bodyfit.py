@@ -1,7 +1,8 @@
 """Rule `bodyfit`: the album body fit -> bodyfit/<subject>/.
 
 fit.json (the fitted body shape and, per photo, pose, camera, keypoint error, silhouette IoU,
-used or why not; `pfavatar.body.fit.AlbumFit.from_json` reads it back), fit_accuracy.json
+used or why not; `pfavatar.body.fit.AlbumFit.from_json` reads it back), coverage.json (which
+body regions and sides the used photos observed, which the avatar must invent), fit_accuracy.json
 (against a synthetic album's ground truth, when there is one), overlay.png (each photo with
 its mask outline in green and the fitted body's in red) and manifest.json. With
 `source: ground_truth` the true poses, cameras and shape of a synthetic album are written
@@ -17,6 +18,7 @@ import cv2
 import numpy as np
 
 from pfavatar.body.config import BodyConfig, body_model
+from pfavatar.body.coverage import album_coverage, coverage_lines
 from pfavatar.body.fit import AlbumFit, FitConfig, PhotoInput, fit_album, silhouette
 from pfavatar.config import from_dict
 from pfavatar.entry import common
@@ -123,6 +125,9 @@ def main(argv=None):
     for f in fit.photos:
         common.log.info("photo %s: keypoint error %.3f, silhouette IoU %.2f, %s", f.id, f.keypoint_error,
                         f.silhouette_iou, "used" if f.used else f"dropped ({f.reason})")
+    coverage = album_coverage(fit, {p.id: p.mask for p in photos})
+    for line in coverage_lines(coverage):
+        common.log.info("%s", line)
     accuracy = None
     if gt_root is not None and body_cfg.model == "anny":
         from pfavatar.evaluate.fit_accuracy import fit_accuracy
@@ -131,6 +136,7 @@ def main(argv=None):
         common.log.info("fit accuracy: %s", accuracy["mean"])
     with atomic_dir(args.out) as tmp:
         write_json(tmp / "fit.json", fit.to_json())
+        write_json(tmp / "coverage.json", coverage)
         if accuracy is not None:
             write_json(tmp / "fit_accuracy.json", accuracy)
         cv2.imwrite(str(tmp / "overlay.png"), overlay(fit, photos, samples, data_root))

@@ -19,6 +19,7 @@ from pfavatar.avatar.outputs import (
 )
 from pfavatar.avatar.trainer import init_field, render_cameras
 from pfavatar.body.config import BodyConfig, body_model, build_body
+from pfavatar.body.coverage import coverage_lines
 from pfavatar.body.model import CanonicalPose
 from pfavatar.config import from_dict
 from pfavatar.entry import common
@@ -36,6 +37,7 @@ def main(argv=None):
     p.add_argument("--body", required=True, help="resolved `body` config as JSON")
     p.add_argument("--avatar", required=True, help="boothavatar/<subject>")
     p.add_argument("--prep", required=True, help="prep/<subject>")
+    p.add_argument("--bodyfit", required=True, help="bodyfit/<subject> (its coverage.json goes in the summary)")
     p.add_argument("--controlbooth", default="", help="controlbooth/<subject> (its samples.png goes in the summary)")
     p.add_argument("--album", required=True, help="the album folder (a synthetic album has ../gt/views)")
     p.add_argument("--out", required=True)
@@ -92,6 +94,9 @@ def main(argv=None):
             used = [r for r in report if r.get("used")]
             lines.append(f"album photos used by the photometric term: {len(used)}/{len(report)}; mean share of the mask "
                          f"reached by the fitted body {np.mean([r['mask_coverage'] for r in used]) if used else float('nan'):.2f}")
+        coverage = json.loads((Path(args.bodyfit) / "coverage.json").read_text())
+        write_json(tmp / "coverage.json", coverage)
+        lines += coverage_lines(coverage)
         if evaluation is not None:
             for k in ("avatar", "body_init", "configured_body_init"):
                 if k in evaluation:

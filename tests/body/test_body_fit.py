@@ -58,3 +58,22 @@ def test_fit_json_round_trip(scene, tmp_path):
     assert np.allclose(f0.camera.w2c.numpy(), f1.camera.w2c.numpy(), atol=1e-5)
     assert np.allclose(f0.pose.rotvecs.numpy(), f1.pose.rotvecs.numpy(), atol=1e-5)
     assert f0.used == f1.used
+
+
+def test_coverage_of_upper_body_photos_reports_invented_legs(scene):
+    """The true bodies of three photos (front-left, side, front-right) see most of the body but
+    little of its back; the same photos cut at the waist leave legs and feet to be invented."""
+    from pfavatar.body.coverage import album_coverage, coverage_lines
+    from pfavatar.body.fit import AlbumFit, PhotoFit
+
+    _, true, poses, cams, photos = scene
+    fit = AlbumFit(true, [PhotoFit(p.id, pose, cam, used=True) for p, pose, cam in zip(photos, poses, cams)])
+    masks = {p.id: p.mask for p in photos}
+    full = album_coverage(fit, masks)
+    assert full["regions"]["legs"] > 0.5 and full["sides"]["front"] > 0.8 and full["sides"]["back"] < full["sides"]["front"]
+    assert "legs" not in full["invented"]
+    upper = {k: np.where(np.arange(m.shape[0])[:, None] < 0.4 * m.shape[0], m, 0.0) for k, m in masks.items()}
+    cut = album_coverage(fit, upper)
+    assert cut["regions"]["legs"] < 0.05 and {"legs", "feet"} <= set(cut["invented"])
+    assert cut["regions"]["head"] == full["regions"]["head"] > 0.15  # the head is above the cut
+    assert "legs" in coverage_lines(cut)[1]

@@ -1,7 +1,7 @@
 # Stage 2: the album body fit, BoothAvatar and the finished avatar.
-#   bodyfit/<subject>/      shared body shape + per-photo pose and camera (fit.json), fit accuracy on synthetic albums, overlay.png
+#   bodyfit/<subject>/      shared body shape + per-photo pose and camera (fit.json), album coverage, fit accuracy on synthetic albums, overlay.png
 #   boothavatar/<subject>/  canonical NeRF (avatar.safetensors + .json), loss history + curves, album fit report, validation renders
-#   avatar/<subject>/       the deliverable: NeRF, 4 GT-protocol views + masks, turntable.mp4, avatar.glb, summary.png, evaluation.json
+#   avatar/<subject>/       the deliverable: NeRF, 4 GT-protocol views + masks, turntable.mp4, avatar.glb, summary.png, evaluation.json, coverage.json
 
 
 rule bodyfit:
@@ -64,6 +64,7 @@ rule render:
     input:
         avatar="boothavatar/{subject}",
         prep="prep/{subject}",
+        bodyfit="bodyfit/{subject}",
         controlbooth="controlbooth/{subject}",
         album=synth_album,
     output:
@@ -85,5 +86,5 @@ rule render:
         mem_mb=8000,
     shell:
         "python -m pfavatar.entry.render_avatar --params {params.cfg:q} --nerf {params.nerf:q} --body {params.body:q}"
-        " --avatar {input.avatar} --prep {input.prep} --controlbooth {input.controlbooth} --album {params.album:q}"
+        " --avatar {input.avatar} --prep {input.prep} --bodyfit {input.bodyfit} --controlbooth {input.controlbooth} --album {params.album:q}"
         " --threads {threads} --out {output} --log {log}"

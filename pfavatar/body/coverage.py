@@ -1,0 +1,91 @@
+"""Which parts of the body the album's usable photos saw, and which the avatar must invent.
+
+A body surface triangle counts as observed when, in at least one used photo, the fitted posed
+body shows it at a pixel inside the person mask (depth-tested rasterization: the front hides the
+back; occluders are outside the mask). Shares are of canonical surface area, per body region
+(head, upper body, legs, feet, hands) and per side (front, back, sides: the canonical normal's
+direction; the body faces +Z). A region or side observed below `min_share` is reported as
+invented, so a user knows which photos to add.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import torch
+
+from pfavatar.body.fit import AlbumFit
+from pfavatar.body.model import PARTS, Body
+from pfavatar.body.render import rasterize
+
+REGIONS = ("head", "upper body", "hands", "legs", "feet")
+SIDES = ("front", "back", "sides")
+MAX_SIDE = 256  # photos are rasterized at most this large: coverage needs no more
+
+
+def _face_geometry(body: Body) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per canonical triangle: area, region index, side index."""
+    v = body.vertices.numpy().astype(np.float64)
+    f = body.faces.numpy()
+    cross = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    area = 0.5 * np.linalg.norm(cross, axis=1)
+    normal = cross / np.maximum(2 * area[:, None], 1e-12)
+    label = np.asarray(PARTS)[body.part_labels.numpy()[f[:, 0]]]
+    hip_y = float(body.joints[[body.joint_index("l_hip"), body.joint_index("r_hip")], 1].mean())
+    below_hip = v[f].mean(axis=1)[:, 1] < hip_y
+    region = np.select(
+        [label == "head", np.char.endswith(label.astype(str), "_hand"), np.char.endswith(label.astype(str), "_foot"), below_hip],
+        [0, 2, 4, 3], default=1,
+    )
+    side = np.where(normal[:, 2] > 0.5, 0, np.where(normal[:, 2] < -0.5, 1, 2))
+    return area, region, side
+
+
+def observed_faces(fit: AlbumFit, masks: dict[str, np.ndarray]) -> np.ndarray:
+    """(F,) bool: canonical triangles some used photo shows inside its person mask."""
+    body = fit.body
+    seen = np.zeros(len(body.faces), bool)
+    for photo in fit.photos:
+        if not photo.used or photo.pose is None or photo.id not in masks:
+            continue
+        cam = photo.camera
+        scale = min(1.0, MAX_SIDE / max(cam.width, cam.height))
+        cam = cam.resized(max(1, round(cam.width * scale)), max(1, round(cam.height * scale)))
+        with torch.no_grad():
+            frags = rasterize(cam, body.pose(photo.pose).vertices, body.faces)
+        mask = cv2.resize(masks[photo.id].astype(np.float32), (cam.width, cam.height), interpolation=cv2.INTER_AREA) > 0.5
+        face = frags.face.numpy()
+        seen[np.unique(face[(face >= 0) & mask])] = True
+    return seen
+
+
+def album_coverage(fit: AlbumFit, masks: dict[str, np.ndarray], min_share: float = 0.3) -> dict:
+    """Observed share of each region and side, and the ones the avatar had to invent."""
+    area, region, side = _face_geometry(fit.body)
+    seen = observed_faces(fit, masks)
+
+    def share(sel: np.ndarray) -> float:
+        total = area[sel].sum()
+        return round(float(area[sel & seen].sum() / total), 3) if total > 0 else 0.0
+
+    regions = {name: share(region == i) for i, name in enumerate(REGIONS)}
+    sides = {name: share(side == i) for i, name in enumerate(SIDES)}
+    invented = [k for k, v in {**sides, **regions}.items() if v < min_share]
+    return {
+        "photos_used": sum(p.used for p in fit.photos),
+        "observed": share(np.ones_like(seen)),
+        "regions": regions,
+        "sides": sides,
+        "min_share": min_share,
+        "invented": invented,
+    }
+
+
+def coverage_lines(cov: dict) -> list[str]:
+    """Two short lines for logs and the summary page."""
+    shares = ", ".join(f"{k} {v:.0%}" for k, v in {**cov["sides"], **cov["regions"]}.items())
+    invented = ", ".join(cov["invented"]) if cov["invented"] else "none"
+    return [
+        f"album coverage: {cov['observed']:.0%} of the body surface seen in {cov['photos_used']} photos ({shares})",
+        f"invented by the avatar (seen below {cov['min_share']:.0%}; add photos of them): {invented}",
+    ]
