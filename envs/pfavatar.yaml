@@ -43,14 +43,14 @@ dependencies:
       - huggingface_hub==2.7.0
       - humanfriendly==10.1
       - idna==3.22
-      - ImageIO==2.38.2
       - imageio-ffmpeg==0.8.2
+      - ImageIO==2.38.2
       - immutables==0.21
       - importlib_metadata==10.2.0
       - iniconfig==2.3.1
       - Jinja2==3.1.6
-      - jsonschema==4.26.0
       - jsonschema-specifications==2025.9.1
+      - jsonschema==4.26.0
       - jupyter_core==5.9.1
       - kernels==0.19.1
       - kiwisolver==1.5.1
@@ -93,13 +93,16 @@ dependencies:
       - shellingham==1.5.4
       - smart_open==7.7.1
       - smmap==5.0.3
-      - snakemake==9.27.1
+      - smplx==0.1.28
+      - snakemake-executor-plugin-slurm-jobstep==0.6.1
+      - snakemake-executor-plugin-slurm==2.8.0
       - snakemake-interface-common==1.23.0
       - snakemake-interface-executor-plugins==9.4.0
       - snakemake-interface-logger-plugins==2.1.0
       - snakemake-interface-report-plugins==1.3.0
       - snakemake-interface-scheduler-plugins==2.0.2
       - snakemake-interface-storage-plugins==4.4.1
+      - snakemake==9.27.1
       - SQLAlchemy==2.0.59
       - sqlmodel==0.0.37
       - sympy==1.14.0
@@ -123,4 +126,3 @@ dependencies:
       - wrapt==2.5.2
       - yte==1.9.4
       - zipp==4.1.2
-      - smplx==0.1.28

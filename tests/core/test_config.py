@@ -104,3 +104,18 @@ def test_config_changes_name_each_changed_key():
     new = {"sds": {"guidance_scale": 5.0}, "train": {"steps": 10, "seed": 0}}  # seed 0 is the default
     assert config_changes("boothavatar", old, new) == ["boothavatar.sds.guidance_scale: 7.5 -> 5.0"]
     assert config_changes("body", {}, {"shape": {"height": 0.6}}) == ["body.shape.height: '(unset)' -> 0.6"]
+
+
+def test_conda_env_pins_match_the_setup():
+    """envs/pfavatar.yaml (the rules' conda env) installs exactly what `make setup` does."""
+    import yaml
+
+    from support import ROOT
+
+    env = yaml.safe_load((ROOT / "envs" / "pfavatar.yaml").read_text())
+    pip = next(d["pip"] for d in env["dependencies"] if isinstance(d, dict))
+    reqs = [l.strip() for l in (ROOT / "envs" / "requirements.txt").read_text().splitlines() if l.strip() and not l.startswith("#")]
+    assert sorted(pip) == sorted(["torch==2.13.0", *reqs])
+    hook = (ROOT / "envs" / "pfavatar.post-deploy.sh").read_text()
+    nodeps = [l for l in (ROOT / "envs" / "requirements-nodeps.txt").read_text().splitlines() if l and not l.startswith("#")]
+    assert all(f"--no-deps {pkg}" in hook for pkg in nodeps)
