@@ -98,17 +98,3 @@ def sds_loss(
     target = (x - grad).detach()
     loss = 0.5 * torch.nn.functional.mse_loss(latents.float(), target, reduction="sum") / latents.shape[0]
     return SDSResult(loss=loss, grad_norm=float(norms.mean()), t=t, skipped=False)
-
-
-def oracle_predictor(x_gt: torch.Tensor, alphas_cumprod: torch.Tensor) -> NoisePredictor:
-    """A noise predictor whose x0 estimate is exactly `x_gt`: eps = (x_t - sqrt(abar) x_gt) / sqrt(1 - abar).
-
-    Distilling with it must reproduce `x_gt` — the SDS machinery checked end to end without
-    pretrained weights.
-    """
-
-    def predict(x_t: torch.Tensor, t: torch.Tensor, guidance_scale: float = 1.0):
-        abar = alphas_cumprod.to(x_t.device, torch.float32)[t].view(-1, 1, 1, 1)
-        return (x_t.float() - abar.sqrt() * x_gt.float()) / (1.0 - abar).sqrt()
-
-    return predict

@@ -96,7 +96,7 @@ class BoothAvatar:
     """Owns the field, its optimizer and the loss terms; `train` runs (or resumes) the loop."""
 
     def __init__(self, cfg: BoothAvatarConfig, nerf_cfg: NerfConfig, body, guidance=None, album: AlbumTerm | None = None,
-                 class_word: str = "person", token: str = "sks", predictor_factory: Callable | None = None):
+                 class_word: str = "person", token: str = "sks"):
         self.cfg, self.nerf_cfg, self.body, self.guidance, self.album = cfg, nerf_cfg, body, guidance, album
         self.class_word, self.token = class_word, token
         torch.manual_seed(cfg.train.seed)
@@ -114,10 +114,6 @@ class BoothAvatar:
         self.skipped = 0
         self.step = 0
         self._prompt_cache: dict[str, torch.Tensor] = {}
-        self.predictor_factory = predictor_factory or self._guidance_predictor
-        self.has_predictor = guidance is not None or predictor_factory is not None
-        # pixel-space predictors (predictor_factory without guidance) need a noise schedule
-        self.alphas_cumprod = None if guidance is None else guidance.alphas_cumprod
 
     # ---- SDS conditioning ----
     def _embed(self, prompt: str) -> torch.Tensor:
@@ -129,7 +125,7 @@ class BoothAvatar:
         p = self.cfg.prompt
         return p.template.format(token=self.token, class_word=self.class_word, view=view, part=PART_PHRASES.get(part, part))
 
-    def _guidance_predictor(self, sample, size: int, bg: torch.Tensor) -> NoisePredictor:
+    def predictor(self, sample, size: int, bg: torch.Tensor) -> NoisePredictor:
         """The personalized UNet (+ ControlNet on the skeleton map unless vanilla SDS) for this camera."""
         from pfavatar.body.skeleton import skeleton_map
 
@@ -157,13 +153,9 @@ class BoothAvatar:
         size = cfg.train.unet_resolution
         if res != size:
             img = torch.nn.functional.interpolate(img, size=(size, size), mode="bilinear", align_corners=False)
-        predictor = self.predictor_factory(sample, size, bg)
-        if self.guidance is not None:
-            x = self.guidance.encode_images(img)
-            abar, T = self.guidance.alphas_cumprod, self.guidance.num_train_timesteps
-        else:  # pixel-space predictors (the oracle test)
-            x = img * 2 - 1
-            abar, T = self.alphas_cumprod, len(self.alphas_cumprod)
+        predictor = self.predictor(sample, size, bg)
+        x = self.guidance.encode_images(img)
+        abar, T = self.guidance.alphas_cumprod, self.guidance.num_train_timesteps
         lo, hi = timestep_range(cfg.sds, step, total, T)
         t = torch.randint(lo, hi + 1, (1,), generator=self.gen)
         r = sds_loss(x, predictor, abar, t, value_at(cfg.sds.guidance_scale, step, total), cfg.sds.weighting,
@@ -183,7 +175,7 @@ class BoothAvatar:
         loss = torch.zeros(())
         row: dict = {"step": step, "lr": lr}
         w_sds = value_at(cfg.weights.sds, step, total)
-        if w_sds > 0 and self.has_predictor:
+        if w_sds > 0 and self.guidance is not None:
             l_sds, info = self.sds_term(step, total)
             loss = loss + w_sds * l_sds
             row.update(info)

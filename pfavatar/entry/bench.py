@@ -16,7 +16,7 @@ def main(argv=None):
     p.add_argument("--results", required=True, help="the results folder the figures are read from")
     p.add_argument("--out", required=True)
     args = p.parse_args(argv)
-    common.setup_logging(args.log)
+    common.start(args)
     started = time.time()
     subjects = json.loads(args.subjects)
     rows = bench_rows(Path(args.results), subjects)

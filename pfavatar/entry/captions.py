@@ -21,7 +21,7 @@ def main(argv=None):
         p.add_argument(f"--{name}", required=True)
     p.add_argument("--overrides", default="", help="captions YAML file (optional)")
     args = p.parse_args(argv)
-    common.setup_logging(args.log)
+    common.start(args)
     cfg = common.parse_params(CaptionsConfig, args.params, "captions")
     subject = from_dict(SubjectConfig, json.loads(args.subject_params), prefix="subject")
     started = time.time()

@@ -21,7 +21,7 @@ def main(argv=None):
     for name in ("ingest", "segment", "pose", "out"):
         p.add_argument(f"--{name}", required=True)
     args = p.parse_args(argv)
-    common.setup_logging(args.log)
+    common.start(args)
     cfg = common.parse_params(CropsConfig, args.params, "crops")
     started = time.time()
     ingest, seg, pose = Path(args.ingest), Path(args.segment), Path(args.pose)

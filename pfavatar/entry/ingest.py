@@ -14,7 +14,7 @@ def main(argv=None):
     p.add_argument("--album", required=True)
     p.add_argument("--out", required=True)
     args = p.parse_args(argv)
-    common.setup_logging(args.log)
+    common.start(args)
     cfg = common.parse_params(IngestConfig, args.params, "ingest")
     started = time.time()
     with atomic_dir(args.out) as tmp:

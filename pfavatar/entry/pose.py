@@ -19,7 +19,7 @@ def main(argv=None):
     p.add_argument("--segment", required=True)
     p.add_argument("--out", required=True)
     args = p.parse_args(argv)
-    common.setup_logging(args.log)
+    common.start(args)
     cfg = common.parse_params(PoseConfig, args.params, "pose")
     started = time.time()
     ingest, seg = Path(args.ingest), Path(args.segment)

@@ -28,7 +28,7 @@ def main(argv=None):
     for name in ("ingest", "segment", "pose", "crops", "captions", "out"):
         p.add_argument(f"--{name}", required=True)
     args = p.parse_args(argv)
-    common.setup_logging(args.log)
+    common.start(args)
     started = time.time()
     ingest, seg, pose, crops = (Path(getattr(args, n)) for n in ("ingest", "segment", "pose", "crops"))
     captions = json.loads(Path(args.captions).read_text())

@@ -15,7 +15,7 @@ def main(argv=None):
     p.add_argument("--ingest", required=True)
     p.add_argument("--out", required=True)
     args = p.parse_args(argv)
-    common.setup_logging(args.log)
+    common.start(args)
     cfg = common.parse_params(SegmentConfig, args.params, "segment")
     started = time.time()
     ingest = Path(args.ingest)

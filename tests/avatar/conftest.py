@@ -32,3 +32,27 @@ def small_nerf():
         occupancy=OccupancyConfig(resolution=32, update_every=8, warmup_steps=0),
         render=RenderConfig(step_size=0.03, max_steps=100),
     )
+
+
+@pytest.fixture(scope="session")
+def album(tmp_path_factory):
+    """A 4-photo synthetic album with its samples.json and true fit: (results root, album folder, fit)."""
+    import json
+
+    from pfavatar.body.anny_model import AnnyModel
+    from pfavatar.body.fit import AlbumFit
+    from pfavatar.synth.album import album_samples, generate, ground_truth_fit
+    from pfavatar.synth.config import SynthConfig
+
+    root = tmp_path_factory.mktemp("results")
+    out = root / "data" / "tiny"
+    out.mkdir(parents=True)
+    generate(SynthConfig(n_photos=4, width=96, height=128, gt_size=96, texture_size=256, supersample=1,
+                         occluder_probability=0.0, framing=(1.0, 0.0, 0.0, 0.0)), "tiny", out)
+    samples = album_samples(out, root)
+    ids = [s["id"] for s in samples["samples"]]
+    (root / "samples.json").write_text(json.dumps(samples))
+    fit = AlbumFit.from_json(ground_truth_fit(out, ids), AnnyModel())
+    return root, out, fit
+
+

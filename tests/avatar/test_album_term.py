@@ -9,25 +9,8 @@ import torch
 from pfavatar.avatar.album import AlbumConfig, AlbumTerm
 from pfavatar.avatar.outputs import load_gt, protocol_cameras
 from pfavatar.avatar.trainer import BoothAvatar, BoothAvatarConfig, TrainConfig, WeightsConfig, render_cameras
-from pfavatar.body.anny_model import AnnyModel
 from pfavatar.body.fit import AlbumFit
 from pfavatar.evaluate.metrics import evaluate_views
-from pfavatar.synth.album import album_samples, generate, ground_truth_fit
-from pfavatar.synth.config import SynthConfig
-
-
-@pytest.fixture(scope="module")
-def album(tmp_path_factory):
-    root = tmp_path_factory.mktemp("results")
-    out = root / "data" / "tiny"
-    out.mkdir(parents=True)
-    generate(SynthConfig(n_photos=4, width=96, height=128, gt_size=96, texture_size=256, supersample=1,
-                         occluder_probability=0.0, framing=(1.0, 0.0, 0.0, 0.0)), "tiny", out)
-    samples = album_samples(out, root)
-    ids = [s["id"] for s in samples["samples"]]
-    (root / "samples.json").write_text(json.dumps(samples))
-    fit = AlbumFit.from_json(ground_truth_fit(out, ids), AnnyModel())
-    return root, out, fit
 
 
 def test_album_term_raises_in_mask_psnr(album, small_nerf):

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 import torch
 
-from pfavatar.avatar.sds import SDSConfig, oracle_predictor
+from oracle import PixelGuidance, oracle_predictor
+from pfavatar.avatar.sds import SDSConfig
 from pfavatar.avatar.trainer import BoothAvatar, BoothAvatarConfig, TrainConfig, WeightsConfig, render_cameras
 from pfavatar.avatar.geo import GeoConfig
 from pfavatar.body.camera import Camera
@@ -51,12 +52,12 @@ def test_oracle_guidance_distils_the_subject(body, small_nerf, outfit_colors, tm
         camera=CameraSamplerConfig(width=RES, height=RES, face=PartZoom(0.0), hands=PartZoom(0.0), feet=PartZoom(0.0)),
     )
 
-    def factory(sample, size, bg):
-        x_gt = gt_render(body, colors, sample.camera.resized(size, size), bg) * 2 - 1
-        return oracle_predictor(x_gt, abar)
+    class OracleBoothAvatar(BoothAvatar):
+        def predictor(self, sample, size, bg):
+            x_gt = gt_render(body, colors, sample.camera.resized(size, size), bg) * 2 - 1
+            return oracle_predictor(x_gt, abar)
 
-    trainer = BoothAvatar(cfg, small_nerf, body, predictor_factory=factory)
-    trainer.alphas_cumprod = abar
+    trainer = OracleBoothAvatar(cfg, small_nerf, body, guidance=PixelGuidance(abar))
     cams, gts = held_out(body, colors)
     before = mean_psnr(trainer, cams, gts)
     trainer.train(work=tmp_path)

@@ -2,7 +2,8 @@ import math
 
 import torch
 
-from pfavatar.avatar.sds import SDSConfig, oracle_predictor, sds_loss, timestep_range, weight
+from oracle import oracle_predictor
+from pfavatar.avatar.sds import SDSConfig, sds_loss, timestep_range, weight
 
 
 def _abar(T=1000):
