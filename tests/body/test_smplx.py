@@ -208,11 +208,12 @@ def sbody(fake):
     return build_body(BodyConfig(model="smplx", smplx_path=str(fake[0])))
 
 
-def test_fake_mesh_is_closed_and_outward(fake):
-    _, d = fake
-    v, f = d["v_template"].astype(np.float64), d["f"].astype(np.int64)
+def test_canonical_body_keeps_outward_winding(sbody):
+    """The backend's canonical (A-posed) mesh keeps SMPL-X's counter-clockwise-from-outside faces:
+    renderers and the mesh prior's inside test rely on it."""
+    v, f = sbody.vertices.numpy().astype(np.float64), sbody.faces.numpy().astype(np.int64)
     volume = np.einsum("ij,ij->i", v[f[:, 0]], np.cross(v[f[:, 1]], v[f[:, 2]])).sum() / 6
-    assert volume > 0.02  # counter-clockwise from outside, as SMPL-X's faces are
+    assert volume > 0.02
 
 
 def test_loads_through_the_real_smplx_loader(fake, sbody, monkeypatch):

@@ -6,6 +6,8 @@ from dataclasses import replace
 
 import cv2
 import numpy as np
+
+from pfavatar.io.images import read_png
 import pytest
 
 from pfavatar.body.config import BodyConfig
@@ -36,7 +38,9 @@ def test_priors_deterministic(backend, tmp_path):
     generate_priors(cfg, backend, "man", True, tmp_path / "a")
     generate_priors(cfg, backend, "man", True, tmp_path / "b")
     for name in ("images/00000.png", "images/00001.png", "poses/00001.png"):
-        assert np.array_equal(cv2.imread(str(tmp_path / "a" / name)), cv2.imread(str(tmp_path / "b" / name)))
+        a, b = read_png(tmp_path / "a" / name), read_png(tmp_path / "b" / name)  # raises when not written
+        assert a.shape == (RES, RES, 3) and a.std() > 0 and np.array_equal(a, b)
+    assert not np.array_equal(read_png(tmp_path / "a" / "images/00000.png"), read_png(tmp_path / "a" / "images/00001.png"))
 
 
 def test_prior_set_name_is_per_class_and_setting():
