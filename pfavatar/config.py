@@ -1,8 +1,9 @@
 """Typed, strict configs: YAML dicts -> frozen dataclasses, with errors that name key and value.
 
 Each stage declares a dataclass (its schema); `from_dict` checks every key and type, rejects
-unknown keys, and fills defaults. Nested dataclasses, tuples, lists, dicts, Optional and
-Literal are supported. `resolve_subject` merges defaults <- profile <- subject overrides.
+unknown keys, and fills defaults. Nested (and generic) dataclasses, tuples, lists, dicts,
+Optional and Literal are supported. Bounds are declared on the type with annotated-types,
+`Annotated[int, Ge(1)]`, and read both here and by the JSON schema (pfavatar.schema).
 """
 
 from __future__ import annotations
@@ -14,13 +15,23 @@ import re
 import types
 import typing
 from pathlib import Path
-from typing import Any, Literal, TypeVar, get_args, get_origin
+from typing import Annotated, Any, Literal, TypeVar, get_args, get_origin
 
+import annotated_types as at
 import yaml
 
 from pfavatar.errors import ConfigError
 
 T = TypeVar("T")
+
+# The common bounds, by meaning (others are written out: `Annotated[int, Ge(64)]`).
+Fraction = Annotated[float, at.Interval(ge=0, le=1)]  # probabilities, shares, confidences
+Positive = Annotated[float, at.Gt(0)]  # lengths, learning rates, scales
+NonNegative = Annotated[float, at.Ge(0)]  # loss weights, margins, "0 = off" thresholds
+Count = Annotated[int, at.Ge(1)]  # steps, sizes, batch sizes
+NonNegativeInt = Annotated[int, at.Ge(0)]  # seeds, "every N steps (0 = never)"
+Elevation = Annotated[float, at.Interval(ge=-90, le=90)]  # degrees above the horizon
+FieldOfView = Annotated[float, at.Interval(gt=0, lt=180)]  # degrees
 SAFE_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_-]{0,63}$")
 
 
@@ -34,9 +45,62 @@ def check_subject_name(name: str) -> str:
     return name
 
 
+def bounds(metadata: tuple) -> list[at.BaseMetadata]:
+    """The Ge/Gt/Le/Lt constraints of an `Annotated` type's metadata (Interval unpacked)."""
+    out = []
+    for item in metadata:
+        for bound in item if isinstance(item, at.GroupedMetadata) else (item,):
+            if not isinstance(bound, (at.Ge, at.Gt, at.Le, at.Lt)):
+                raise TypeError(f"unsupported config constraint {bound!r}")
+            out.append(bound)
+    return out
+
+
+def _check_bounds(value: Any, metadata: tuple, key: str) -> None:
+    for bound in bounds(metadata):
+        if isinstance(bound, at.Ge) and not value >= bound.ge:
+            raise ConfigError(f"{key}: {value!r} is below the minimum {bound.ge}")
+        if isinstance(bound, at.Gt) and not value > bound.gt:
+            raise ConfigError(f"{key}: {value!r} must be greater than {bound.gt}")
+        if isinstance(bound, at.Le) and not value <= bound.le:
+            raise ConfigError(f"{key}: {value!r} is above the maximum {bound.le}")
+        if isinstance(bound, at.Lt) and not value < bound.lt:
+            raise ConfigError(f"{key}: {value!r} must be less than {bound.lt}")
+
+
+def field_types(tp: Any) -> tuple[type, dict[str, Any]]:
+    """The dataclass of `tp` and its field types (bounds kept); for a parametrized generic
+    dataclass, e.g. `ScheduleConfig[Annotated[float, Gt(0)]]`, its type variables are bound."""
+    cls = get_origin(tp) or tp
+    hints = typing.get_type_hints(cls, include_extras=True)
+    binding = dict(zip(getattr(cls, "__parameters__", ()), get_args(tp)))
+    if binding:
+        hints = {name: _bind(h, binding) for name, h in hints.items()}
+    return cls, hints
+
+
+def _bind(tp: Any, binding: dict) -> Any:
+    if isinstance(tp, TypeVar):
+        return binding.get(tp, tp)
+    params = getattr(tp, "__parameters__", ())
+    return tp[tuple(binding.get(p, p) for p in params)] if params else tp
+
+
+def is_config_class(tp: Any) -> bool:
+    """A (possibly parametrized) dataclass."""
+    return dataclasses.is_dataclass(get_origin(tp) or tp) and isinstance(get_origin(tp) or tp, type)
+
+
 def _convert(tp: Any, value: Any, key: str) -> Any:
     origin = get_origin(tp)
     if tp is Any:
+        return value
+    if isinstance(tp, TypeVar):  # a generic dataclass used unparametrized
+        return _convert(tp.__bound__ or Any, value, key)
+    if origin is Annotated:
+        base, *metadata = get_args(tp)
+        value = _convert(base, value, key)
+        _check_bounds(value, tuple(metadata), key)
         return value
     if origin is typing.Union or origin is types.UnionType:
         args = get_args(tp)
@@ -50,15 +114,15 @@ def _convert(tp: Any, value: Any, key: str) -> Any:
                 return _convert(arg, value, key)
             except ConfigError as exc:
                 # a mapping's real mistake is inside it: report the structured member's error
-                structured = dataclasses.is_dataclass(arg) or get_origin(arg) is dict
+                structured = is_config_class(arg) or get_origin(arg) is dict
                 errors.insert(0, str(exc)) if structured and isinstance(value, dict) else errors.append(str(exc))
         raise ConfigError(errors[0] if errors else f"{key}: invalid value {value!r}")
     if origin is Literal:
         if value not in get_args(tp):
             raise ConfigError(f"{key}: {value!r} is not one of {list(get_args(tp))}")
         return value
-    if dataclasses.is_dataclass(tp):
-        if isinstance(value, tp):
+    if is_config_class(tp):
+        if isinstance(value, origin or tp):
             return value
         if not isinstance(value, dict):
             raise ConfigError(f"{key}: expected a mapping, got {value!r}")
@@ -104,7 +168,7 @@ def from_dict(cls: type[T], data: dict | None, prefix: str = "") -> T:
     data = data or {}
     if not isinstance(data, dict):
         raise ConfigError(f"{prefix or cls.__name__}: expected a mapping, got {data!r}")
-    hints = typing.get_type_hints(cls)
+    cls, hints = field_types(cls)
     fields = {f.name: f for f in dataclasses.fields(cls)}
     unknown = sorted(set(data) - set(fields))
     if unknown:

@@ -16,15 +16,17 @@ import json
 import logging
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal
+from typing import Annotated, Literal
 
 import cv2
 import numpy as np
 import torch
+from annotated_types import Ge, Interval
 from scipy.spatial import cKDTree
 
 from pfavatar.avatar.photo_rays import PERSON, PhotoSource, RayBatch, composite_rays
 from pfavatar.body.fit import AlbumFit, FitConfig
+from pfavatar.config import Count, NonNegative, NonNegativeInt, Positive
 from pfavatar.errors import InputError
 
 log = logging.getLogger(__name__)
@@ -36,27 +38,21 @@ class AlbumConfig:
 
     enabled: bool = True  # photometric + silhouette loss on fitted album photos (false = ablation)
     fit: FitConfig = field(default_factory=FitConfig)
-    resolution: int = 0  # photos are used at this longer side (px); 0 = the working copy's own size
-    samples_per_ray: int = 48  # stratified samples along each ray, over the stretch where it passes near the posed body
-    max_distance: float = 0.04  # samples farther than this from the posed body's vertices are empty (m)
-    dilate_px: int = 2  # outside-mask pixels this close to the fitted body's silhouette are "unknown" (occluders)
-    round_trip_tolerance: float = 0.02  # drop samples whose canonical point does not skin back within this (m)
-    rays_per_step: int = 1024  # photo rays rendered per training step
-    photos_per_step: int = 4  # photos a step's rays are drawn from (a step costs the same for any album size)
-    background_fraction: float = 0.3  # share of a step's rays from background pixels near the body
+    resolution: NonNegativeInt = 0  # photos are used at this longer side (px); 0 = the working copy's own size
+    samples_per_ray: Annotated[int, Ge(2)] = 48  # stratified samples along each ray, over the stretch where it passes near the posed body
+    max_distance: Positive = 0.04  # samples farther than this from the posed body's vertices are empty (m)
+    dilate_px: NonNegativeInt = 2  # outside-mask pixels this close to the fitted body's silhouette are "unknown" (occluders)
+    round_trip_tolerance: Positive = 0.02  # drop samples whose canonical point does not skin back within this (m)
+    rays_per_step: Count = 1024  # photo rays rendered per training step
+    photos_per_step: Count = 4  # photos a step's rays are drawn from (a step costs the same for any album size)
+    background_fraction: Annotated[float, Interval(ge=0, lt=1)] = 0.3  # share of a step's rays from background pixels near the body
     colour_loss: Literal["l1", "l2"] = "l1"  # l1: the median of conflicting photos (sharp), l2: their mean (blends)
-    photo_weight: float = 1.0  # weight of the photometric term on rendered person rays
-    silhouette_weight: float = 2.0  # weight of the silhouette term
-    opacity_weight: float = 0.0  # weight of the binary-opacity term (ray alpha pushed to 0 or 1)
-    prior_weight: float = 1.0  # weight of keeping the density at the fitted body's prior (squared learned residual at the samples)
-    surface_weight: float = 1.0  # weight of the surface-colour term (field colour at the canonical point a person pixel shows)
-    surface_points_per_step: int = 4096  # surface points of that term per step
-
-    def __post_init__(self):
-        if self.resolution < 0 or self.samples_per_ray < 2 or self.rays_per_step < 1 or self.photos_per_step < 1:
-            raise ValueError("resolution >= 0, samples_per_ray >= 2, rays_per_step >= 1, photos_per_step >= 1 are required")
-        if not 0.0 <= self.background_fraction < 1.0:
-            raise ValueError(f"background_fraction must be in [0, 1), got {self.background_fraction}")
+    photo_weight: NonNegative = 1.0  # weight of the photometric term on rendered person rays
+    silhouette_weight: NonNegative = 2.0  # weight of the silhouette term
+    opacity_weight: NonNegative = 0.0  # weight of the binary-opacity term (ray alpha pushed to 0 or 1)
+    prior_weight: NonNegative = 1.0  # weight of keeping the density at the fitted body's prior (squared learned residual at the samples)
+    surface_weight: NonNegative = 1.0  # weight of the surface-colour term (field colour at the canonical point a person pixel shows)
+    surface_points_per_step: Count = 4096  # surface points of that term per step
 
 
 def _read_image(path: Path, size: tuple[int, int] | None, gray: bool = False) -> np.ndarray:

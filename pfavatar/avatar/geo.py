@@ -16,22 +16,24 @@ import numpy as np
 import torch
 from scipy.spatial import cKDTree
 
+from pfavatar.config import Count, NonNegative, Positive
+
 
 @dataclass(frozen=True)
 class GeoConfig:
     """Local geometry loss settings."""
 
     enabled: bool = True  # L_geo on (false = ablation "without L_geo")
-    weight: float = 1.0  # lambda_geo (paper: 1.0); the trainer's `weights.geo` schedule multiplies it
+    weight: NonNegative = 1.0  # lambda_geo (paper: 1.0); the trainer's `weights.geo` schedule multiplies it
     parts: tuple[str, ...] = ("face", "left_hand", "right_hand")  # body-model part meshes to constrain
-    tau_max: float = 20.0  # density floor on the mesh (field density units, 1/m)
-    tau_min: float = 0.5  # density ceiling off the mesh
+    tau_max: Positive = 20.0  # density floor on the mesh (field density units, 1/m)
+    tau_min: NonNegative = 0.5  # density ceiling off the mesh
     normalize: bool = True  # divide the hinges by tau_max so lambda_geo = 1 is on the scale of the other terms
-    inside_depth: float = 0.003  # on-mesh points are pushed up to this far inside the surface (m)
-    outside_min: float = 0.01  # off-mesh points lie between these distances outside the surface (m)
-    outside_max: float = 0.04
-    num_points: int = 20000  # points sampled once per run, per kind (on / off)
-    batch: int = 4096  # points evaluated per step, per kind
+    inside_depth: NonNegative = 0.003  # on-mesh points are pushed up to this far inside the surface (m)
+    outside_min: NonNegative = 0.01  # off-mesh points lie between these distances outside the surface (m)
+    outside_max: Positive = 0.04
+    num_points: Count = 20000  # points sampled once per run, per kind (on / off)
+    batch: Count = 4096  # points evaluated per step, per kind
 
 
 def _sample_surface(vertices: np.ndarray, faces: np.ndarray, n: int, rng: np.random.Generator):

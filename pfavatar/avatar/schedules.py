@@ -5,6 +5,7 @@ A schedulable option in the config is either a plain number (constant) or a mapp
 `where` is a fraction of the run (default, so one schedule serves a 300-step demo and a
 10k-step run) or an absolute step. `linear`/`cosine` interpolate between points and hold the
 end values outside them; `step` holds each value from its point until the next.
+`Schedulable[Annotated[float, Gt(0)]]` bounds the constant and every scheduled value alike.
 """
 
 from __future__ import annotations
@@ -12,15 +13,19 @@ from __future__ import annotations
 import bisect
 import math
 from dataclasses import dataclass
-from typing import Literal, Union
+from typing import Annotated, Generic, Literal, TypeVar, Union
+
+from annotated_types import Ge
+
+V = TypeVar("V", bound=float)  # the scheduled value, with its bounds
 
 
 @dataclass(frozen=True)
-class ScheduleConfig:
+class ScheduleConfig(Generic[V]):
     """A piecewise schedule over training."""
 
     kind: Literal["linear", "step", "cosine"] = "linear"  # interpolation between points
-    points: tuple[tuple[float, float], ...] = ((0.0, 1.0),)  # [where, value] pairs, sorted by where
+    points: tuple[tuple[Annotated[float, Ge(0)], V], ...] = ((0.0, 1.0),)  # [where, value] pairs, sorted by where
     unit: Literal["fraction", "step"] = "fraction"  # `where` as a fraction of the run or an absolute step
 
     def __post_init__(self):
@@ -31,7 +36,7 @@ class ScheduleConfig:
             raise ValueError(f"schedule points must be sorted by position, got {list(self.points)}")
 
 
-Schedulable = Union[float, ScheduleConfig]
+Schedulable = Union[V, ScheduleConfig[V]]
 
 
 def value_at(spec: Schedulable, step: int, total_steps: int) -> float:

@@ -19,6 +19,7 @@ from typing import Callable, Literal, Protocol
 import torch
 
 from pfavatar.avatar.schedules import Schedulable, ScheduleConfig, value_at
+from pfavatar.config import Fraction, NonNegative
 
 
 class NoisePredictor(Protocol):
@@ -31,12 +32,12 @@ class NoisePredictor(Protocol):
 class SDSConfig:
     """Score distillation settings."""
 
-    guidance_scale: Schedulable = 7.5  # classifier-free guidance scale (schedulable)
-    t_min: Schedulable = 0.02  # lower end of the sampled timestep range, as a fraction of T (schedulable)
-    t_max: Schedulable = ScheduleConfig("linear", ((0.0, 0.98), (0.6, 0.5)))  # upper end, annealed down over training (schedulable)
+    guidance_scale: Schedulable[NonNegative] = 7.5  # classifier-free guidance scale (schedulable)
+    t_min: Schedulable[Fraction] = 0.02  # lower end of the sampled timestep range, as a fraction of T (schedulable)
+    t_max: Schedulable[Fraction] = ScheduleConfig("linear", ((0.0, 0.98), (0.6, 0.5)))  # upper end, annealed down over training (schedulable)
     weighting: Literal["sds", "uniform", "snr_sqrt"] = "sds"  # w(t): sds = 1 - abar_t (DreamFusion); uniform = 1; snr_sqrt = sqrt(abar_t (1 - abar_t))
-    grad_clip: float = 0.0  # clip the SDS gradient's per-sample L2 norm to this (0 = off)
-    grad_clip_value: float = 0.0  # clip each element of the SDS gradient to +-this (0 = off)
+    grad_clip: NonNegative = 0.0  # clip the SDS gradient's per-sample L2 norm to this (0 = off)
+    grad_clip_value: NonNegative = 0.0  # clip each element of the SDS gradient to +-this (0 = off)
     skeleton: bool = True  # condition on the canonical body's skeleton map (false = ablation "vanilla SDS")
 
 

@@ -14,10 +14,11 @@ import logging
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
+from typing import Annotated, Callable
 
 import numpy as np
 import torch
+from annotated_types import Ge
 from tqdm import tqdm
 
 from pfavatar.avatar.album import AlbumConfig, AlbumTerm
@@ -27,6 +28,7 @@ from pfavatar.avatar.sds import NoisePredictor, SDSConfig, sds_loss, timestep_ra
 from pfavatar.avatar.state import has_state, load_state, save_state
 from pfavatar.body.camera import Camera
 from pfavatar.body.sampler import CameraSampler, CameraSamplerConfig
+from pfavatar.config import Count, NonNegative, NonNegativeInt, Positive
 from pfavatar.nerf.config import NerfConfig
 from pfavatar.nerf.field import AvatarField
 from pfavatar.nerf.fit import make_optimizer
@@ -43,24 +45,24 @@ PART_PHRASES = {"body": "full body", "face": "close-up of the face", "left_hand"
 class TrainConfig:
     """Optimization schedule of the canonical avatar."""
 
-    steps: int = 3000  # optimizer steps
-    seed: int = 0  # seed of every random draw (cameras, timesteps, noise, ray batches)
-    lr: Schedulable = 0.01  # Adam learning rate of hash grid and MLPs (schedulable)
-    resolution: Schedulable = ScheduleConfig("step", ((0.0, 64.0), (0.25, 128.0), (0.5, 256.0), (0.75, 512.0)))  # NeRF render side in pixels (schedulable; multi-resolution)
-    unet_resolution: int = 512  # renders are upsampled to this side for the VAE/UNet
-    checkpoint_every: int = 500  # steps between resumable checkpoints (0 = only at the end)
-    validate_every: int = 500  # steps between validation renders (0 = never)
-    validation_size: int = 128  # side of validation renders
-    log_every: int = 25  # steps between log lines
+    steps: Count = 3000  # optimizer steps
+    seed: NonNegativeInt = 0  # seed of every random draw (cameras, timesteps, noise, ray batches)
+    lr: Schedulable[Positive] = 0.01  # Adam learning rate of hash grid and MLPs (schedulable)
+    resolution: Schedulable[Annotated[float, Ge(8)]] = ScheduleConfig("step", ((0.0, 64.0), (0.25, 128.0), (0.5, 256.0), (0.75, 512.0)))  # NeRF render side in pixels (schedulable; multi-resolution)
+    unet_resolution: Annotated[int, Ge(8)] = 512  # renders are upsampled to this side for the VAE/UNet
+    checkpoint_every: NonNegativeInt = 500  # steps between resumable checkpoints (0 = only at the end)
+    validate_every: NonNegativeInt = 500  # steps between validation renders (0 = never)
+    validation_size: Annotated[int, Ge(8)] = 128  # side of validation renders
+    log_every: Count = 25  # steps between log lines
 
 
 @dataclass(frozen=True)
 class WeightsConfig:
     """Loss weights, each schedulable over training."""
 
-    sds: Schedulable = 1.0  # weight of the 3D-SDS term
-    geo: Schedulable = 1.0  # multiplies geo.weight (lambda_geo)
-    album: Schedulable = 1.0  # weight of the album photometric + silhouette term
+    sds: Schedulable[NonNegative] = 1.0  # weight of the 3D-SDS term
+    geo: Schedulable[NonNegative] = 1.0  # multiplies geo.weight (lambda_geo)
+    album: Schedulable[NonNegative] = 1.0  # weight of the album photometric + silhouette term
 
 
 @dataclass(frozen=True)

@@ -4,9 +4,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal
+from typing import Annotated, Literal
+
+from annotated_types import Interval
 
 from pfavatar.body.model import Body, BodyModel, CanonicalPose
+from pfavatar.config import Elevation, FieldOfView, Positive
 
 
 @dataclass(frozen=True)
@@ -17,20 +20,13 @@ class BodyConfig:
     shape: dict[str, float] = field(default_factory=dict)  # Anny phenotypes in [0, 1] (missing = 0.5) or SMPL-X betas beta0.. (missing = 0)
     smplx_path: str = ""  # SMPL-X: model file or folder (SMPLX_<GENDER>.npz/.pkl, or in smplx/), relative to the repo root or absolute
     smplx_gender: Literal["neutral", "male", "female"] = "neutral"  # SMPL-X: which model file of the folder
-    smplx_num_betas: int = 10  # SMPL-X: shape coefficients (betas) used
-    arm_angle_deg: float = 45.0  # canonical A-pose: arms this far below horizontal
-    leg_angle_deg: float = 5.0  # canonical A-pose: each leg this far from vertical
-    prior_pose_scale: float = 0.8  # random prior poses use this fraction of the joint limits
-    prior_elevation_deg: tuple[float, float] = (-5.0, 30.0)  # camera elevation range of prior skeletons
-    prior_radius: tuple[float, float] = (2.4, 3.2)  # camera distance range of prior skeletons (m)
-    prior_fov_deg: tuple[float, float] = (35.0, 45.0)  # vertical field of view range of prior skeletons
-
-    def __post_init__(self):
-        CanonicalPose(self.arm_angle_deg, self.leg_angle_deg)  # range checks
-        if self.smplx_num_betas < 1:
-            raise ValueError(f"smplx_num_betas must be at least 1, got {self.smplx_num_betas}")
-        if not 0.0 < self.prior_pose_scale <= 1.0:
-            raise ValueError(f"prior_pose_scale must be in (0, 1], got {self.prior_pose_scale}")
+    smplx_num_betas: Annotated[int, Interval(ge=1, le=300)] = 10  # SMPL-X: shape coefficients (betas) used
+    arm_angle_deg: Annotated[float, Interval(ge=0, le=90)] = 45.0  # canonical A-pose: arms this far below horizontal
+    leg_angle_deg: Annotated[float, Interval(ge=0, le=30)] = 5.0  # canonical A-pose: each leg this far from vertical
+    prior_pose_scale: Annotated[float, Interval(gt=0, le=1)] = 0.8  # random prior poses use this fraction of the joint limits
+    prior_elevation_deg: tuple[Elevation, Elevation] = (-5.0, 30.0)  # camera elevation range of prior skeletons
+    prior_radius: tuple[Positive, Positive] = (2.4, 3.2)  # camera distance range of prior skeletons (m)
+    prior_fov_deg: tuple[FieldOfView, FieldOfView] = (35.0, 45.0)  # vertical field of view range of prior skeletons
 
     @property
     def canonical(self) -> CanonicalPose:

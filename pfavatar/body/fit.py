@@ -36,16 +36,18 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import Annotated, Literal
 
 import cv2
 import numpy as np
 import torch
+from annotated_types import Ge, Interval
 
 from pfavatar.body import kinematics as kin
 from pfavatar.body.camera import Camera, look_at, orbit_eye
 from pfavatar.body.model import NUM_BODY_KP, Body, BodyModel, CanonicalPose, Pose
 from pfavatar.body.render import rasterize
+from pfavatar.config import Count, Fraction, NonNegative, NonNegativeInt, Positive
 
 log = logging.getLogger(__name__)
 
@@ -62,37 +64,29 @@ class FitConfig:
     """Album body fit: shared shape + per-photo pose and camera."""
 
     source: Literal["fitted", "ground_truth"] = "fitted"  # ground_truth: a synthetic album's true poses/cameras/shape (the oracle)
-    fov_deg: float = 50.0  # vertical field of view assumed when a photo gives no focal length (degrees)
-    yaw_starts: int = 4  # facing hypotheses per photo (evenly spaced)
-    global_iters: int = 60  # Adam iterations on the camera only
-    pose_iters: int = 150  # then on camera + body pose (keypoints)
-    refine_iters: int = 120  # per refinement round: camera + pose (+ shape) on keypoints and silhouettes
-    refine_rounds: int = 2  # refinement rounds (the linearised shape model is rebuilt between rounds; 0 = keypoints only)
+    fov_deg: Annotated[float, Interval(gt=5, lt=150)] = 50.0  # vertical field of view assumed when a photo gives no focal length (degrees)
+    yaw_starts: Count = 4  # facing hypotheses per photo (evenly spaced)
+    global_iters: NonNegativeInt = 60  # Adam iterations on the camera only
+    pose_iters: NonNegativeInt = 150  # then on camera + body pose (keypoints)
+    refine_iters: NonNegativeInt = 120  # per refinement round: camera + pose (+ shape) on keypoints and silhouettes
+    refine_rounds: NonNegativeInt = 2  # refinement rounds (the linearised shape model is rebuilt between rounds; 0 = keypoints only)
     fit_shape: bool = True  # fit the shared body shape (false: keep body.shape over the typical adult)
-    lr: float = 0.03  # Adam learning rate (cosine-decayed)
-    shape_lr: float = 0.002  # Adam learning rate of the shape, in metres of mean vertex motion per step
-    pose_prior: float = 0.02  # weight of the squared pose-parameter prior
-    shape_prior: float = 0.02  # weight of the squared distance of the shape from its configured value
-    silhouette_weight: float = 1.0  # weight of the silhouette chamfer relative to the keypoint term
-    silhouette_vertices: int = 2500  # body vertices projected for the silhouette term
-    contour_points: int = 300  # mask contour pixels per photo in the silhouette term
-    mask_resolution: int = 256  # longer side at which masks are compared (px)
-    robust_scale: float = 0.3  # Geman-McClure scale of keypoint residuals, in units of the person's 2D size
-    silhouette_scale: float = 0.05  # Geman-McClure scale of silhouette distances, in units of the person's 2D size
-    min_confidence: float = 0.3  # keypoints below this confidence are ignored
-    min_keypoints: int = 6  # photos with fewer usable keypoints are not fitted
-    max_error: float = 0.05  # photos whose mean keypoint error exceeds this fraction of the person's height are dropped
-    min_silhouette_iou: float = 0.6  # photos whose fitted body overlaps the mask less than this are dropped
-    shape_step: float = 0.05  # finite-difference step of the shape linearisation
-    seed: int = 0  # seed of the vertex and contour subsets of the silhouette term
-
-    def __post_init__(self):
-        if self.yaw_starts < 1 or self.min_keypoints < 1 or self.refine_rounds < 0:
-            raise ValueError("yaw_starts >= 1, min_keypoints >= 1 and refine_rounds >= 0 are required")
-        if not 5.0 < self.fov_deg < 150.0:
-            raise ValueError(f"fov_deg must be in (5, 150), got {self.fov_deg}")
-        if self.mask_resolution < 32 or self.silhouette_vertices < 100:
-            raise ValueError("mask_resolution >= 32 and silhouette_vertices >= 100 are required")
+    lr: Positive = 0.03  # Adam learning rate (cosine-decayed)
+    shape_lr: Positive = 0.002  # Adam learning rate of the shape, in metres of mean vertex motion per step
+    pose_prior: NonNegative = 0.02  # weight of the squared pose-parameter prior
+    shape_prior: NonNegative = 0.02  # weight of the squared distance of the shape from its configured value
+    silhouette_weight: NonNegative = 1.0  # weight of the silhouette chamfer relative to the keypoint term
+    silhouette_vertices: Annotated[int, Ge(100)] = 2500  # body vertices projected for the silhouette term
+    contour_points: Count = 300  # mask contour pixels per photo in the silhouette term
+    mask_resolution: Annotated[int, Ge(32)] = 256  # longer side at which masks are compared (px)
+    robust_scale: Positive = 0.3  # Geman-McClure scale of keypoint residuals, in units of the person's 2D size
+    silhouette_scale: Positive = 0.05  # Geman-McClure scale of silhouette distances, in units of the person's 2D size
+    min_confidence: Fraction = 0.3  # keypoints below this confidence are ignored
+    min_keypoints: Annotated[int, Interval(ge=1, le=18)] = 6  # photos with fewer usable keypoints are not fitted
+    max_error: Positive = 0.05  # photos whose mean keypoint error exceeds this fraction of the person's height are dropped
+    min_silhouette_iou: Fraction = 0.6  # photos whose fitted body overlaps the mask less than this are dropped
+    shape_step: Positive = 0.05  # finite-difference step of the shape linearisation
+    seed: NonNegativeInt = 0  # seed of the vertex and contour subsets of the silhouette term
 
 
 @dataclass

@@ -9,24 +9,28 @@ Azimuth follows `pfavatar.body.world` (0 = in front of the body, 90 = on its lef
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Annotated
 
 import numpy as np
 import torch
+from annotated_types import Ge, Interval
 
 from pfavatar.body.camera import Camera
 from pfavatar.body.model import Body
+from pfavatar.config import Elevation, FieldOfView, Fraction, NonNegative, Positive
 
 Range = tuple[float, float]
+Azimuth = Annotated[float, Interval(ge=-360, le=360)]  # degrees, 0 = front of the body
 
 
 @dataclass(frozen=True)
 class PartZoom:
     """A zoom-in on one body part: how often, and how close."""
 
-    probability: float = 0.0  # chance a sample is this zoom-in
-    radius: Range = (0.4, 0.7)  # camera distance from the part centre (m)
-    elevation_deg: Range = (-10.0, 30.0)  # elevation range for this part
-    fov_deg: Range = (30.0, 40.0)  # vertical field of view
+    probability: Fraction = 0.0  # chance a sample is this zoom-in
+    radius: tuple[Positive, Positive] = (0.4, 0.7)  # camera distance from the part centre (m)
+    elevation_deg: tuple[Elevation, Elevation] = (-10.0, 30.0)  # elevation range for this part
+    fov_deg: tuple[FieldOfView, FieldOfView] = (30.0, 40.0)  # vertical field of view
 
 
 @dataclass(frozen=True)
@@ -34,28 +38,26 @@ class CameraSamplerConfig:
     """Orbit ranges at the end of training (`*_start`: at progress 0; they widen linearly
     until progress `widen_until`). Zoom-in probabilities are per sample."""
 
-    width: int = 512  # image width in pixels
-    height: int = 512  # image height in pixels
-    azimuth_deg: Range = (-180.0, 180.0)  # full azimuth range (0 = front of the body)
-    azimuth_start_deg: Range = (-180.0, 180.0)  # azimuth range at progress 0
-    elevation_deg: Range = (-10.0, 45.0)  # full elevation range (positive = above)
-    elevation_start_deg: Range = (0.0, 20.0)  # elevation range at progress 0
-    radius: Range = (2.6, 3.4)  # camera distance from the body centre (m)
-    radius_start: Range = (2.9, 3.2)  # distance range at progress 0
-    fov_deg: Range = (38.0, 45.0)  # vertical field of view range
-    target_jitter: float = 0.05  # uniform jitter of the look-at target (m, per axis)
-    widen_until: float = 0.5  # training progress at which the full ranges are reached
-    overhead_deg: float = 60.0  # elevation above which the view label is "overhead"
+    width: Annotated[int, Ge(8)] = 512  # image width in pixels
+    height: Annotated[int, Ge(8)] = 512  # image height in pixels
+    azimuth_deg: tuple[Azimuth, Azimuth] = (-180.0, 180.0)  # full azimuth range (0 = front of the body)
+    azimuth_start_deg: tuple[Azimuth, Azimuth] = (-180.0, 180.0)  # azimuth range at progress 0
+    elevation_deg: tuple[Elevation, Elevation] = (-10.0, 45.0)  # full elevation range (positive = above)
+    elevation_start_deg: tuple[Elevation, Elevation] = (0.0, 20.0)  # elevation range at progress 0
+    radius: tuple[Positive, Positive] = (2.6, 3.4)  # camera distance from the body centre (m)
+    radius_start: tuple[Positive, Positive] = (2.9, 3.2)  # distance range at progress 0
+    fov_deg: tuple[FieldOfView, FieldOfView] = (38.0, 45.0)  # vertical field of view range
+    target_jitter: NonNegative = 0.05  # uniform jitter of the look-at target (m, per axis)
+    widen_until: Annotated[float, Interval(gt=0, le=1)] = 0.5  # training progress at which the full ranges are reached
+    overhead_deg: Annotated[float, Interval(ge=0, le=90)] = 60.0  # elevation above which the view label is "overhead"
     face: PartZoom = field(default_factory=lambda: PartZoom(0.15, (0.45, 0.7), (-10.0, 25.0), (30.0, 40.0)))
     hands: PartZoom = field(default_factory=lambda: PartZoom(0.05, (0.35, 0.6), (-20.0, 40.0), (30.0, 40.0)))
     feet: PartZoom = field(default_factory=lambda: PartZoom(0.03, (0.6, 0.9), (0.0, 40.0), (30.0, 40.0)))
 
     def __post_init__(self):
         total = self.face.probability + self.hands.probability + self.feet.probability
-        if total > 1.0 or min(self.face.probability, self.hands.probability, self.feet.probability) < 0:
-            raise ValueError(f"zoom-in probabilities must be >= 0 and sum to <= 1, got {total}")
-        if not 0.0 < self.widen_until <= 1.0:
-            raise ValueError(f"widen_until must be in (0, 1], got {self.widen_until}")
+        if total > 1.0:
+            raise ValueError(f"zoom-in probabilities must sum to <= 1, got {total}")
 
 
 @dataclass

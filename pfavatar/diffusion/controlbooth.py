@@ -17,13 +17,14 @@ import logging
 import shutil
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
+from typing import Annotated, Literal
 
 import torch
+from annotated_types import Ge, Interval
 from safetensors.torch import load_file, save_file
 from tqdm import tqdm
 
-from pfavatar.config import config_hash, to_dict
+from pfavatar.config import config_hash, Count, Fraction, NonNegative, NonNegativeInt, Positive, to_dict
 from pfavatar.diffusion import lora
 from pfavatar.diffusion.backends import (
     Components, DiffusionConfig, autocast, autocast_dtype, cast_frozen, check_resolution, device_of, load_components,
@@ -39,42 +40,38 @@ log = logging.getLogger(__name__)
 class ControlBoothConfig:
     """Stage-1 personalization of the pose-aware diffusion model."""
 
-    max_steps: int = 500  # optimizer steps (each: batch_size album + batch_size prior samples)
-    batch_size: int = 1  # album samples per step; the same number of prior samples joins them
-    resolution: int = 512  # square training resolution
+    max_steps: Count = 500  # optimizer steps (each: batch_size album + batch_size prior samples)
+    batch_size: Count = 1  # album samples per step; the same number of prior samples joins them
+    resolution: Annotated[int, Ge(16)] = 512  # square training resolution
     finetune: Literal["lora", "full"] = "lora"  # LoRA adapters (default) or a full fine-tune
-    lora_rank: int = 16  # LoRA rank of UNet and text-encoder attention projections
-    lora_alpha: float = 16.0  # LoRA alpha (scale = alpha / rank)
-    lora_dropout: float = 0.0  # LoRA dropout
-    learning_rate: float = 1e-4  # UNet learning rate (use ~2e-6 for finetune: full)
+    lora_rank: Count = 16  # LoRA rank of UNet and text-encoder attention projections
+    lora_alpha: Positive = 16.0  # LoRA alpha (scale = alpha / rank)
+    lora_dropout: Annotated[float, Interval(ge=0, lt=1)] = 0.0  # LoRA dropout
+    learning_rate: Positive = 1e-4  # UNet learning rate (use ~2e-6 for finetune: full)
     train_text_encoder: bool = True  # also adapt the text encoder
-    text_encoder_lr: float = 5e-5  # text-encoder learning rate
-    lr_warmup_steps: int = 0  # linear warm-up, then constant
-    weight_decay: float = 1e-2  # AdamW weight decay
-    max_grad_norm: float = 1.0  # gradient clipping (0 = off)
-    lambda_cppl: float = 1.0  # weight of the Condition Prior Preservation Loss (0 = L_rec only)
-    snr_gamma: float = 0.0  # Min-SNR weighting gamma on each half's own timesteps (0 = off)
+    text_encoder_lr: Positive = 5e-5  # text-encoder learning rate
+    lr_warmup_steps: NonNegativeInt = 0  # linear warm-up, then constant
+    weight_decay: NonNegative = 1e-2  # AdamW weight decay
+    max_grad_norm: NonNegative = 1.0  # gradient clipping (0 = off)
+    lambda_cppl: NonNegative = 1.0  # weight of the Condition Prior Preservation Loss (0 = L_rec only)
+    snr_gamma: NonNegative = 0.0  # Min-SNR weighting gamma on each half's own timesteps (0 = off)
     masked_loss: bool = False  # restrict L_rec to the person mask
     background: Literal["white", "keep"] = "white"  # album photos: person on white (as the paper) or as shot
-    crop_margin: float = 0.1  # margin around the person bbox of each square crop, per side
+    crop_margin: Fraction = 0.1  # margin around the person bbox of each square crop, per side
     use_head_data: bool = True  # head crops as extra instance data (ablation: false)
     pose_conditioning: bool = True  # false = vanilla DreamBooth ablation: no ControlNet, class-prompt priors
     gradient_checkpointing: bool = False  # trade compute for memory
-    checkpoint_every: int = 100  # save a resumable checkpoint every N steps (0 = never)
-    checkpoints_keep: int = 2  # how many checkpoints to keep
-    seed: int = 0  # seed of LoRA init, batch draws, noise and timesteps
+    checkpoint_every: NonNegativeInt = 100  # save a resumable checkpoint every N steps (0 = never)
+    checkpoints_keep: Count = 2  # how many checkpoints to keep
+    seed: NonNegativeInt = 0  # seed of LoRA init, batch draws, noise and timesteps
     sample_views: tuple[str, ...] = ("front", "side", "back", "apose")  # novel poses of the sample grid
     sample_prompt: str = "a photo of {token} {class_word}, {view}, full body"  # sample grid prompt
-    sample_steps: int = 30  # sampler steps of the sample grid
+    sample_steps: Count = 30  # sampler steps of the sample grid
     sample_sampler: Literal["euler_ancestral", "ddpm", "ddim", "dpmpp_2m"] = "dpmpp_2m"  # sample grid sampler
-    sample_guidance: float = 7.5  # sample grid guidance scale
-    sample_seed: int = 1  # sample grid seed (the same for personalized and base model)
+    sample_guidance: NonNegative = 7.5  # sample grid guidance scale
+    sample_seed: NonNegativeInt = 1  # sample grid seed (the same for personalized and base model)
 
     def __post_init__(self):
-        if self.max_steps < 1 or self.batch_size < 1 or self.lora_rank < 1:
-            raise ValueError("max_steps, batch_size and lora_rank must be >= 1")
-        if self.lambda_cppl < 0:
-            raise ValueError("lambda_cppl must be >= 0")
         unknown = sorted(set(self.sample_views) - set(GRID_VIEWS))
         if unknown:
             raise ValueError(f"sample_views: unknown view {unknown[0]!r}; known: {sorted(GRID_VIEWS)}")

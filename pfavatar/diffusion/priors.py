@@ -16,15 +16,16 @@ import logging
 import re
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
+from typing import Annotated, Literal
 
 import cv2
 import numpy as np
 import torch
+from annotated_types import Ge
 from tqdm import tqdm
 
 from pfavatar.body.config import BodyConfig
-from pfavatar.config import config_hash, to_dict
+from pfavatar.config import config_hash, Count, NonNegative, NonNegativeInt, to_dict
 from pfavatar.diffusion.skeletons import folder_skeletons
 from pfavatar.diffusion.backends import (
     DiffusionConfig, autocast, autocast_dtype, cast_frozen, device_of, load_components, make_pipeline,
@@ -40,32 +41,26 @@ BODY_POSES = "body"  # priors.poses value: the body model's prior_poses rule out
 class PriorsConfig:
     """How the CPPL prior images are generated (shared across subjects of a class)."""
 
-    num_images: int = 200  # prior images per class word and setting
-    resolution: int = 512  # square image size (the training resolution)
-    steps: int = 30  # sampler steps per image
+    num_images: Count = 200  # prior images per class word and setting
+    resolution: Annotated[int, Ge(16)] = 512  # square image size (the training resolution)
+    steps: Count = 30  # sampler steps per image
     sampler: Literal["euler_ancestral", "ddpm"] = "euler_ancestral"  # an ancestral sampler, as in the paper
-    guidance_scale: float = 7.5  # classifier-free guidance scale
-    controlnet_scale: float = 1.0  # ControlNet residual scale
+    guidance_scale: NonNegative = 7.5  # classifier-free guidance scale
+    controlnet_scale: NonNegative = 1.0  # ControlNet residual scale
     prompts: tuple[str, ...] = (
         "a photo of a {class_word}, {view}, full body",
         "a full body photo of a {class_word}, {view}, plain background",
     )  # class prompt templates, cycled; {view} becomes "front view" / "side view" / "back view"
     negative_prompt: str = "lowres, blurry, bad anatomy, cropped, extra limbs"  # for guidance
     poses: str = "body"  # "body": the body model's random-pose skeleton maps (rule prior_poses, `body` settings); else a folder of skeleton PNGs (relative to results/)
-    batch_size: int = 4  # images per sampler call
-    seed: int = 0  # seed of poses, noise and sampling
+    batch_size: Count = 4  # images per sampler call
+    seed: NonNegativeInt = 0  # seed of poses, noise and sampling
 
     def __post_init__(self):
-        if self.num_images < 1 or self.steps < 1 or self.batch_size < 1:
-            raise ValueError("num_images, steps and batch_size must be >= 1")
-        if self.resolution < 16:
-            raise ValueError(f"resolution: {self.resolution} is too small")
         if self.poses == BODY_POSES and not 64 <= self.resolution <= 2048:  # what rule prior_poses draws
             raise ValueError(f"resolution: the body model's skeleton maps need 64..2048 px, got {self.resolution}")
         if not self.poses:
             raise ValueError('poses: "body" or a folder of skeleton PNGs')
-        if self.seed < 0:
-            raise ValueError(f"seed must be >= 0, got {self.seed}")
 
 
 def slug(word: str) -> str:

@@ -18,6 +18,7 @@ from typing import Literal, Protocol
 import cv2
 import numpy as np
 
+from pfavatar.config import Positive
 from pfavatar.errors import ConfigError, InputError
 
 
@@ -26,7 +27,7 @@ class CaptionsConfig:
     token: str = "sks"  # rare identifier token bound to the subject
     prefix: str = "a photo of"  # caption start
     view_phrases: bool = True  # add the view and framing phrases derived from keypoints
-    side_ratio: float = 0.45  # shoulder width / torso length below which a view is "side"
+    side_ratio: Positive = 0.45  # shoulder width / torso length below which a view is "side"
     file: str = "captions.yaml"  # per-image overrides {image file stem: caption}, next to the album folder
     captioner: Literal["none", "openai", "local_vlm"] = "none"  # extra description source (default offline)
     endpoint: str = ""  # OpenAI-compatible base URL, e.g. http://localhost:8000/v1 (captioner: openai)
@@ -36,7 +37,7 @@ class CaptionsConfig:
         "Describe this person's outfit, hairstyle and visible accessories in at most 15 words, "
         "as a comma-separated list of attributes. No sentence, no pose, no background."
     )  # the question asked to the captioner
-    timeout_s: float = 60.0  # captioner request timeout
+    timeout_s: Positive = 60.0  # captioner request timeout
 
     def __post_init__(self):
         if not self.token.isalnum():

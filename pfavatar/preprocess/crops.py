@@ -8,9 +8,13 @@ black where it cannot; resized to the training resolution with its own pose map.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Annotated
 
 import cv2
 import numpy as np
+from annotated_types import Ge, Gt, Interval
+
+from pfavatar.config import NonNegativeInt
 
 FACE = (0, 14, 15, 16, 17)  # nose, eyes, ears
 
@@ -18,14 +22,10 @@ FACE = (0, 14, 15, 16, 17)  # nose, eyes, ears
 @dataclass(frozen=True)
 class CropsConfig:
     enabled: bool = True  # head crops as extra samples (off = the paper's "without head data" ablation)
-    size: int = 512  # output side in pixels (the training resolution)
-    scale: float = 3.2  # crop side / face extent (ear-to-ear or eye span)
-    min_face_px: int = 24  # faces smaller than this in the photo give no crop (too blurry)
-    min_face_keypoints: int = 3  # a visible face needs the nose and at least this many face points
-
-    def __post_init__(self):
-        if self.size < 32 or self.scale <= 1:
-            raise ValueError("size >= 32 and scale > 1 are required")
+    size: Annotated[int, Ge(32)] = 512  # output side in pixels (the training resolution)
+    scale: Annotated[float, Gt(1)] = 3.2  # crop side / face extent (ear-to-ear or eye span)
+    min_face_px: NonNegativeInt = 24  # faces smaller than this in the photo give no crop (too blurry)
+    min_face_keypoints: Annotated[int, Interval(ge=0, le=4)] = 3  # a visible face needs the nose and at least this many face points
 
 
 def face_extent(body: np.ndarray) -> float:

@@ -10,7 +10,11 @@ import logging
 import re
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Annotated
 
+from annotated_types import Ge
+
+from pfavatar.config import Count
 from pfavatar.errors import InputError
 from pfavatar.io.album import UnusableImage, list_album, read_album_image
 from pfavatar.io.images import write_png
@@ -21,13 +25,9 @@ log = logging.getLogger(__name__)
 
 @dataclass(frozen=True)
 class IngestConfig:
-    max_side: int = 1024  # longer side of working copies; larger photos are downscaled
-    min_side: int = 128  # photos whose shorter side is below this are rejected as too small
-    min_images: int = 3  # the chain stops with a clear message below this many usable photos
-
-    def __post_init__(self):
-        if self.max_side < 64 or self.min_side < 1 or self.min_images < 1:
-            raise ValueError("max_side >= 64, min_side >= 1 and min_images >= 1 are required")
+    max_side: Annotated[int, Ge(64)] = 1024  # longer side of working copies; larger photos are downscaled
+    min_side: Count = 128  # photos whose shorter side is below this are rejected as too small
+    min_images: Count = 3  # the chain stops with a clear message below this many usable photos
 
 
 def image_id(path: Path, taken: set[str]) -> str:

@@ -10,9 +10,12 @@ handedness label (which assumes a mirrored selfie).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Annotated
 
 import numpy as np
+from annotated_types import Interval
 
+from pfavatar.config import Fraction, NonNegative
 from pfavatar.pose.openpose import HAND_NUM_KEYPOINTS, NUM_KEYPOINTS, draw_skeleton
 from pfavatar.preprocess import mediapipe_models as mpm
 from pfavatar.preprocess.segment import Rejected
@@ -27,17 +30,13 @@ BLAZEPOSE_WRIST = {"left": 15, "right": 16}
 
 @dataclass(frozen=True)
 class PoseConfig:
-    min_visibility: float = 0.5  # BlazePose visibility below which a joint is omitted
-    min_detection_confidence: float = 0.5  # MediaPipe person detection confidence
+    min_visibility: Fraction = 0.5  # BlazePose visibility below which a joint is omitted
+    min_detection_confidence: Fraction = 0.5  # MediaPipe person detection confidence
     hands: bool = True  # detect hand landmarks and draw them
-    min_hand_confidence: float = 0.5  # MediaPipe hand detection confidence
-    hand_wrist_max_dist: float = 0.25  # a hand is kept if its wrist is this close to the body wrist (x image diagonal)
+    min_hand_confidence: Fraction = 0.5  # MediaPipe hand detection confidence
+    hand_wrist_max_dist: NonNegative = 0.25  # a hand is kept if its wrist is this close to the body wrist (x image diagonal)
     masked_input: bool = False  # detect on the person-masked photo (helps in heavy clutter)
-    min_keypoints: int = 4  # photos with fewer visible body joints are rejected
-
-    def __post_init__(self):
-        if not 0 <= self.min_visibility <= 1:
-            raise ValueError("min_visibility must be in [0, 1]")
+    min_keypoints: Annotated[int, Interval(ge=0, le=18)] = 4  # photos with fewer visible body joints are rejected
 
 
 def blazepose_to_openpose(landmarks: np.ndarray, width: int, height: int, min_visibility: float) -> np.ndarray:

@@ -11,11 +11,13 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal, Protocol
+from typing import Annotated, Literal, Protocol
 
 import cv2
 import numpy as np
+from annotated_types import Interval
 
+from pfavatar.config import Fraction, NonNegativeInt
 from pfavatar.errors import ConfigError
 from pfavatar.preprocess import mediapipe_models as mpm
 
@@ -26,15 +28,13 @@ log = logging.getLogger(__name__)
 class SegmentConfig:
     backend: Literal["mediapipe_pose", "mediapipe_selfie", "sam"] = "mediapipe_pose"  # mask model
     sam_path: str = ""  # local transformers SAM folder (backend: sam)
-    threshold: float = 0.5  # mask probability above which a pixel is the person
-    min_person_fraction: float = 0.02  # a mask smaller than this share of the image = no person
-    dominance_ratio: float = 0.6  # second person / largest person area above this = no dominant one
-    min_detection_confidence: float = 0.5  # MediaPipe person/face detection confidence
-    feather_px: int = 0  # blur radius of the mask edge in the masked RGBA image
+    threshold: Annotated[float, Interval(gt=0, lt=1)] = 0.5  # mask probability above which a pixel is the person
+    min_person_fraction: Fraction = 0.02  # a mask smaller than this share of the image = no person
+    dominance_ratio: Annotated[float, Interval(gt=0, le=1)] = 0.6  # second person / largest person area above this = no dominant one
+    min_detection_confidence: Fraction = 0.5  # MediaPipe person/face detection confidence
+    feather_px: NonNegativeInt = 0  # blur radius of the mask edge in the masked RGBA image
 
     def __post_init__(self):
-        if not 0 < self.threshold < 1 or not 0 < self.dominance_ratio <= 1:
-            raise ValueError("threshold in (0,1) and dominance_ratio in (0,1] are required")
         if self.backend == "sam" and not self.sam_path:
             raise ValueError("backend 'sam' needs sam_path (a local transformers SAM folder)")
 
