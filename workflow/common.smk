@@ -17,11 +17,13 @@ from pfavatar.io.album import list_album
 min_version("9.0")
 
 ROOT = Path(workflow.basedir).resolve()
-validate(config, str(ROOT / "workflow" / "schemas" / "config.schema.json"))
 try:
     settings.validate(config)
 except ConfigError as exc:
     raise WorkflowError(f"config/config.yaml: {exc}") from None
+# The same rules as a JSON schema (generated from the dataclasses: pfavatar.schema), for editors
+# and tools. The dataclasses fill the defaults, so the config stays as written (its digests too).
+validate(config, str(ROOT / "workflow" / "schemas" / "config.schema.json"), set_default=False)
 
 RESULTS = (ROOT / settings.PathsConfig(**(config.get("paths") or {})).results).resolve()
 SUBJECT = r"[A-Za-z][A-Za-z0-9_-]{0,63}"

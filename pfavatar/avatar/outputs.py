@@ -10,9 +10,11 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Annotated
 
 import cv2
 import numpy as np
+from annotated_types import Ge
 
 from pfavatar.body.camera import Camera
 
@@ -23,7 +25,7 @@ GT_YAWS = (0, 90, 180, 270)
 class RenderOutputsConfig:
     """The finished avatar's files (turntable frames/size and mesh settings: the `nerf.export` section)."""
 
-    view_size: int = 512  # side of the 4 GT-protocol views (PuzzleIOI: 512)
+    view_size: Annotated[int, Ge(16)] = 512  # side of the 4 GT-protocol views (PuzzleIOI: 512)
     turntable: bool = True  # write turntable.mp4
     mesh: bool = True  # write avatar.glb (marching cubes with vertex colours)
     evaluate: bool = True  # evaluation.json against the album's GT views (synthetic albums)

@@ -17,7 +17,7 @@ class BodyConfig:
     """Which body model, its shape, the canonical A-pose, and the random prior poses (CPPL)."""
 
     model: Literal["anny", "smplx"] = "anny"  # body model backend: anny (ships with pip) or smplx (the user's licensed files)
-    shape: dict[str, float] = field(default_factory=dict)  # Anny phenotypes in [0, 1] (missing = 0.5) or SMPL-X betas beta0.. (missing = 0)
+    shape: dict[str, Annotated[float, Interval(ge=-10, le=10)]] = field(default_factory=dict)  # Anny phenotypes in [0, 1] (missing = 0.5) or SMPL-X betas beta0.. (missing = 0)
     smplx_path: str = ""  # SMPL-X: model file or folder (SMPLX_<GENDER>.npz/.pkl, or in smplx/), relative to the repo root or absolute
     smplx_gender: Literal["neutral", "male", "female"] = "neutral"  # SMPL-X: which model file of the folder
     smplx_num_betas: Annotated[int, Interval(ge=1, le=300)] = 10  # SMPL-X: shape coefficients (betas) used
