@@ -6,6 +6,8 @@ import pytest
 
 from pfavatar.body.camera import Camera
 from pfavatar.body.render import rasterize
+from pfavatar.config import from_dict
+from pfavatar.errors import ConfigError
 from pfavatar.synth.album import load_body, photo_pose
 from pfavatar.synth.config import SynthConfig
 
@@ -83,8 +85,8 @@ def test_shape_and_pattern_overrides_change_nothing_else():
     assert (look.top.colour, look.shoes, look.skin, look.hem) == (base_look.top.colour, base_look.shoes, base_look.skin, base_look.hem)
     with pytest.raises(ValueError, match="gender has its own option"):
         SynthConfig(shape={"gender": 0.3})
-    with pytest.raises(ValueError, match=r"shape.age must be in \[0, 1\]"):
-        SynthConfig(shape={"age": 1.5})
+    with pytest.raises(ConfigError, match=r"synth.shape.age: 1.5 is above the maximum 1"):
+        from_dict(SynthConfig, {"shape": {"age": 1.5}}, prefix="synth")
 
 
 def test_ground_truth_fit_format(album):
