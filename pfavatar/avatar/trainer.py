@@ -25,7 +25,7 @@ from pfavatar.avatar.album import AlbumConfig, AlbumTerm
 from pfavatar.avatar.geo import GeoConfig, GeoSampler, geo_loss
 from pfavatar.avatar.schedules import Schedulable, ScheduleConfig, int_at, value_at
 from pfavatar.avatar.sds import NoisePredictor, SDSConfig, sds_loss, timestep_range
-from pfavatar.avatar.state import has_state, load_state, save_state
+from pfavatar.io.train_state import has_state, load_state, save_state
 from pfavatar.body.camera import Camera
 from pfavatar.body.sampler import CameraSampler, CameraSamplerConfig
 from pfavatar.config import Count, NonNegative, NonNegativeInt, Positive

@@ -32,6 +32,7 @@ from pfavatar.diffusion.backends import (
 from pfavatar.diffusion.data import TupleSet
 from pfavatar.diffusion.skeletons import GRID_VIEWS
 from pfavatar.io.atomic import atomic_dir, write_json
+from pfavatar.io.train_state import optimizer_tensors, restore_optimizer
 
 log = logging.getLogger(__name__)
 
@@ -314,12 +315,14 @@ class ControlBooth:
         target = work_dir / f"checkpoint-{self.step:07d}"
         with atomic_dir(target) as tmp:
             save_file({k: v.float().cpu().contiguous() for k, v in self.trainable_state().items()}, tmp / "trainable.safetensors")
-            torch.save({"optimizer": self.optimizer.state_dict(), "scaler": self.scaler.state_dict()}, tmp / "optimizer.pt")
+            opt_tensors, opt_meta = optimizer_tensors(self.optimizer)
+            save_file(opt_tensors, tmp / "optimizer.safetensors")
             rng = {"generator": self.generator.get_state(), "torch": torch.get_rng_state()}
             if torch.cuda.is_available():
                 rng["cuda"] = torch.cuda.get_rng_state()
             save_file(rng, tmp / "rng.safetensors")
-            write_json(tmp / "state.json", {"step": self.step, "resume_key": self.resume_key(), "history": self.history})
+            write_json(tmp / "state.json", {"step": self.step, "resume_key": self.resume_key(), "history": self.history,
+                                            "optimizer": opt_meta, "scaler": self.scaler.state_dict()})
         for old in sorted(work_dir.glob("checkpoint-*"))[: -self.cfg.checkpoints_keep or None]:
             shutil.rmtree(old, ignore_errors=True)
         log.info("checkpoint %s", target)
@@ -348,9 +351,8 @@ class ControlBooth:
         with torch.no_grad():
             for k, p in live.items():
                 p.copy_(weights[k].to(p.device, p.dtype))
-        opt = torch.load(ckpt / "optimizer.pt", map_location=self.device, weights_only=True)
-        self.optimizer.load_state_dict(opt["optimizer"])
-        self.scaler.load_state_dict(opt["scaler"])
+        restore_optimizer(self.optimizer, load_file(ckpt / "optimizer.safetensors", device=str(self.device)), state["optimizer"])
+        self.scaler.load_state_dict(state["scaler"])
         rng = load_file(ckpt / "rng.safetensors")
         self.generator.set_state(rng["generator"])
         torch.set_rng_state(rng["torch"])

@@ -184,3 +184,11 @@ def test_bf16_autocast_keeps_trainable_fp32_and_checkpointing_is_exact(backend, 
     assert plain.history[-1]["loss"] == pytest.approx(ckpt.history[-1]["loss"], rel=1e-6)
     a, b = plain.trainable_state(), ckpt.trainable_state()
     assert all(torch.allclose(a[k], b[k], atol=1e-6) for k in a)
+
+
+def test_checkpoints_are_pruned_and_pickle_free(backend, album_json, prior_dir, tmp_path):
+    tr = make(backend, album_json, prior_dir, max_steps=7, checkpoint_every=1, checkpoints_keep=2)
+    tr.train(tmp_path, stop_after=5)
+    kept = sorted(tmp_path.glob("checkpoint-*"))
+    assert [p.name for p in kept] == ["checkpoint-0000004", "checkpoint-0000005"]
+    assert sorted(f.name for f in kept[-1].iterdir()) == ["optimizer.safetensors", "rng.safetensors", "state.json", "trainable.safetensors"]

@@ -1,4 +1,5 @@
-"""Training state for resume: parameters, optimizer moments, RNG states, loss history.
+"""Training state for resume, one format for every trainer: parameters, optimizer moments, RNG
+states, loss history.
 
 Stored as one safetensors file (tensors) plus one JSON (step, param-group settings, history),
 written atomically together in a folder, so a run killed at any moment resumes from the last
@@ -16,7 +17,8 @@ from safetensors.torch import load_file, save_file
 from pfavatar.io.atomic import atomic_dir
 
 
-def _flatten_optimizer(opt: torch.optim.Optimizer) -> tuple[dict[str, torch.Tensor], dict]:
+def optimizer_tensors(opt: torch.optim.Optimizer) -> tuple[dict[str, torch.Tensor], dict]:
+    """An optimizer's state as named tensors (moments) + JSON-able metadata (steps, groups)."""
     sd = opt.state_dict()
     tensors, scalars = {}, {}
     for pid, st in sd["state"].items():
@@ -29,7 +31,8 @@ def _flatten_optimizer(opt: torch.optim.Optimizer) -> tuple[dict[str, torch.Tens
     return tensors, {"scalars": scalars, "param_groups": groups}
 
 
-def _unflatten_optimizer(opt: torch.optim.Optimizer, tensors: dict[str, torch.Tensor], meta: dict) -> None:
+def restore_optimizer(opt: torch.optim.Optimizer, tensors: dict[str, torch.Tensor], meta: dict) -> None:
+    """Inverse of `optimizer_tensors`."""
     state: dict[int, dict] = {}
     for name, v in tensors.items():
         if name.startswith("optim."):
@@ -54,7 +57,7 @@ def save_state(
     for prefix, mod in modules.items():
         for k, v in mod.state_dict().items():
             tensors[f"{prefix}.{k}"] = v.detach().cpu().contiguous()
-    opt_tensors, opt_meta = _flatten_optimizer(optimizer)
+    opt_tensors, opt_meta = optimizer_tensors(optimizer)
     tensors.update(opt_tensors)
     for name, g in generators.items():
         tensors[f"rng.{name}"] = g.get_state()
@@ -77,7 +80,7 @@ def load_state(
     for prefix, mod in modules.items():
         sub = {k[len(prefix) + 1 :]: v for k, v in tensors.items() if k.startswith(prefix + ".")}
         mod.load_state_dict(sub)
-    _unflatten_optimizer(optimizer, tensors, meta["optimizer"])
+    restore_optimizer(optimizer, tensors, meta["optimizer"])
     for name, g in generators.items():
         g.set_state(tensors[f"rng.{name}"])
     return int(meta["step"]), meta["extra"]

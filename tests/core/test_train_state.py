@@ -1,6 +1,6 @@
 import torch
 
-from pfavatar.avatar.state import has_state, load_state, save_state
+from pfavatar.io.train_state import has_state, load_state, save_state
 
 
 def _setup(seed):
