@@ -23,6 +23,5 @@ rule all:
 include: "workflow/rules/body.smk"
 include: "workflow/rules/preprocess.smk"
 include: "workflow/rules/controlbooth.smk"
-include: "workflow/rules/nerf.smk"
 include: "workflow/rules/avatar.smk"
 include: "workflow/rules/bench.smk"

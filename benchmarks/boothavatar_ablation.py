@@ -14,26 +14,24 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from pfavatar.avatar.album import AlbumTerm  # noqa: E402
-from pfavatar.avatar.outputs import gt_views_folder, load_gt, protocol_cameras  # noqa: E402
-from pfavatar.avatar.trainer import BoothAvatar, init_field, render_cameras  # noqa: E402
-from pfavatar.body.config import body_model  # noqa: E402
-from pfavatar.body.fit import AlbumFit  # noqa: E402
-from pfavatar.synth.album import ground_truth_fit  # noqa: E402
-from pfavatar.config import deep_merge, from_dict, load_yaml  # noqa: E402
-from pfavatar.avatar.outputs import write_rgb  # noqa: E402
-from pfavatar.evaluate.metrics import composite, evaluate_views  # noqa: E402
-from pfavatar.nerf.occupancy import OccupancyGrid  # noqa: E402
-from pfavatar import settings  # noqa: E402
+from pfavatar.avatar.album import AlbumTerm
+from pfavatar.avatar.outputs import gt_views_folder, load_gt, protocol_cameras
+from pfavatar.avatar.trainer import BoothAvatar, init_field, render_cameras
+from pfavatar.body.config import body_model
+from pfavatar.body.fit import AlbumFit
+from pfavatar.synth.album import ground_truth_fit
+from pfavatar.config import deep_merge, from_dict, load_yaml
+from pfavatar.avatar.outputs import write_rgb
+from pfavatar.evaluate.metrics import composite, evaluate_views
+from pfavatar.nerf.occupancy import OccupancyGrid
+from pfavatar import settings
 
 VARIANTS = {
     "full": {},

@@ -13,15 +13,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
-from pathlib import Path
 
 import torch
 from diffusers import AutoencoderKL, ControlNetModel, UNet2DConditionModel
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from pfavatar.avatar.sds import sds_loss  # noqa: E402
+from pfavatar.avatar.sds import sds_loss
 
 SD15_UNET = dict(
     sample_size=64, in_channels=4, out_channels=4, layers_per_block=2,

@@ -15,21 +15,19 @@ from __future__ import annotations
 
 import argparse
 import resource
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import torch
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from pfavatar.diffusion.backends import Components, DiffusionConfig  # noqa: E402
-from pfavatar.diffusion.controlbooth import ControlBooth, ControlBoothConfig  # noqa: E402
-from pfavatar.diffusion.data import TupleSet  # noqa: E402
-from pfavatar.diffusion.guidance import GuidanceModel  # noqa: E402
-from pfavatar.diffusion.priors import PriorsConfig  # noqa: E402
-from pfavatar.diffusion.tiny import write_vocab  # noqa: E402
+from pfavatar.diffusion.backends import Components, DiffusionConfig
+from pfavatar.diffusion.controlbooth import ControlBooth, ControlBoothConfig
+from pfavatar.diffusion.data import TupleSet
+from pfavatar.diffusion.guidance import GuidanceModel
+from pfavatar.diffusion.priors import PriorsConfig
+from pfavatar.diffusion.tiny import write_vocab
 
 SD15_BLOCKS = dict(
     down_block_types=("CrossAttnDownBlock2D", "CrossAttnDownBlock2D", "CrossAttnDownBlock2D", "DownBlock2D"),

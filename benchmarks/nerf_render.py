@@ -11,21 +11,20 @@ seconds per differentiable training render (forward + backward) at 64 and 128 px
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from dataclasses import replace
 from pathlib import Path
 
 import torch
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from pfavatar.nerf.config import NerfConfig, RenderConfig  # noqa: E402
-from pfavatar.nerf.field import AvatarField  # noqa: E402
-from pfavatar.nerf.fit import fit_views, psnr, view_psnrs  # noqa: E402
-from pfavatar.nerf.occupancy import OccupancyGrid  # noqa: E402
-from pfavatar.nerf.render import render  # noqa: E402
-from pfavatar.nerf.standin import StandinField, gt_cameras, gt_views  # noqa: E402
+from pfavatar.nerf.config import NerfConfig
+from pfavatar.nerf.field import AvatarField
+from pfavatar.evaluate.metrics import psnr
+from pfavatar.testing.view_fit import fit_views, view_psnrs
+from pfavatar.nerf.occupancy import OccupancyGrid
+from pfavatar.nerf.render import render
+from pfavatar.testing.standin import StandinField, gt_cameras, gt_views
 
 
 def timed(fn, device):
@@ -50,7 +49,7 @@ def bench_device(field, occ, cfg: NerfConfig, device: str) -> None:
             fast, t_fast = timed(lambda: render(field, occ, cam, bg, cfg.render), device)
             dense, t_dense = timed(lambda: render(field, None, cam, bg, dense_cfg), device)
         rays = size * size
-        q = psnr(fast["rgb"], dense["rgb"])
+        q = psnr(fast["rgb"].cpu().numpy(), dense["rgb"].cpu().numpy())
         gain = dense["evaluated_per_ray"] / max(fast["evaluated_per_ray"], 1e-9)
         print(f"  {size:4d} px  occupancy+ERT: {rays / t_fast:10.0f} rays/s  {t_fast:6.2f} s  "
               f"samples/ray {fast['samples_per_ray']:6.2f}  evaluations/ray {fast['evaluated_per_ray']:6.2f}")

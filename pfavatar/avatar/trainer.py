@@ -31,7 +31,7 @@ from pfavatar.body.sampler import CameraSampler, CameraSamplerConfig
 from pfavatar.config import Count, NonNegative, NonNegativeInt, Positive
 from pfavatar.nerf.config import NerfConfig
 from pfavatar.nerf.field import AvatarField
-from pfavatar.nerf.fit import make_optimizer
+from pfavatar.nerf.field import make_optimizer
 from pfavatar.nerf.occupancy import OccupancyGrid
 from pfavatar.nerf.render import background_color, render
 

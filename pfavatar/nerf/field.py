@@ -190,3 +190,11 @@ class AvatarField(nn.Module):
         if key in state_dict:
             self.log_bias = torch.empty_like(state_dict[key])
         super()._load_from_state_dict(state_dict, prefix, *args, **kwargs)
+
+
+def make_optimizer(field, lr_grid: float = 1e-2, lr_mlp: float = 1e-2) -> torch.optim.Optimizer:
+    """Adam with Instant-NGP's settings (betas 0.9/0.99, eps 1e-15), separate grid/MLP rates."""
+    grid = list(field.encoding.parameters())
+    ids = {id(p) for p in grid}
+    mlp = [p for p in field.parameters() if id(p) not in ids]
+    return torch.optim.Adam([{"params": grid, "lr": lr_grid}, {"params": mlp, "lr": lr_mlp}], betas=(0.9, 0.99), eps=1e-15)

@@ -1,15 +1,12 @@
 """The album term on a tiny synthetic album: a few steps raise the avatar's in-mask PSNR."""
 
-import json
 
 import numpy as np
-import pytest
 import torch
 
 from pfavatar.avatar.album import AlbumConfig, AlbumTerm
 from pfavatar.avatar.outputs import load_gt, protocol_cameras
 from pfavatar.avatar.trainer import BoothAvatar, BoothAvatarConfig, TrainConfig, WeightsConfig, render_cameras
-from pfavatar.body.fit import AlbumFit
 from pfavatar.evaluate.metrics import evaluate_views
 
 

@@ -2,7 +2,7 @@ import torch
 
 from pfavatar.avatar.geo import GeoConfig, GeoSampler, geo_loss
 from pfavatar.nerf.field import AvatarField
-from pfavatar.nerf.fit import make_optimizer
+from pfavatar.nerf.field import make_optimizer
 
 
 def test_hinges():

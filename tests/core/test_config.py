@@ -119,3 +119,16 @@ def test_conda_env_pins_match_the_setup():
     hook = (ROOT / "envs" / "pfavatar.post-deploy.sh").read_text()
     nodeps = [l for l in (ROOT / "envs" / "requirements-nodeps.txt").read_text().splitlines() if l and not l.startswith("#")]
     assert all(f"--no-deps {pkg}" in hook for pkg in nodeps)
+
+
+def test_album_path_substitutes_results_and_defaults_to_the_data_folder(tmp_path):
+    from pfavatar.settings import album_path
+
+    root = tmp_path / "repo"
+    cfg = {"paths": {"results": "out/res", "data": "photos"},
+           "subjects": {"syn": {"album": "{results}/data/synth/syn/images"}, "own": {}}}
+    assert album_path(cfg, "syn", root) == (root / "out/res/data/synth/syn/images").resolve()
+    assert album_path(cfg, "own", root) == (root / "photos/own/images").resolve()
+    assert album_path(cfg, "unlisted", root) == (root / "photos/unlisted/images").resolve()
+    cfg["paths"]["results"] = str(tmp_path / "abs")
+    assert album_path(cfg, "syn", root) == (tmp_path / "abs/data/synth/syn/images").resolve()

@@ -17,7 +17,7 @@ def small_cfg() -> NerfConfig:
 
 @pytest.fixture(scope="session")
 def standin_mesh():
-    from pfavatar.nerf.standin import StandinField
+    from pfavatar.testing.standin import StandinField
 
     return StandinField().mesh(64)
 
@@ -25,7 +25,7 @@ def standin_mesh():
 @pytest.fixture(scope="session")
 def standin_gt():
     """(cameras, images (4, 64, 64, 3), masks (4, 64, 64)) at azimuths 0/90/180/270."""
-    from pfavatar.nerf.standin import gt_views
+    from pfavatar.testing.standin import gt_views
 
     torch.manual_seed(0)
     return gt_views(64)

@@ -11,7 +11,7 @@ import pytest
 import torch
 
 from pfavatar.nerf.field import AvatarField
-from pfavatar.nerf.fit import fit_views, view_psnrs
+from pfavatar.testing.view_fit import fit_views, view_psnrs
 from pfavatar.nerf.occupancy import OccupancyGrid
 
 STEPS, THRESHOLD_DB = 100, 30.0

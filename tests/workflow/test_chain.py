@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from support import ROOT, planned_jobs, run_snakemake
+from support import planned_jobs, run_snakemake
 
 MICRO = Path(__file__).with_name("micro.yaml")
 

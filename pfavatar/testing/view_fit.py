@@ -1,4 +1,4 @@
-"""Fit a field to posed images with a photometric loss (the renderer's end-to-end check and a tool).
+"""Fit a field straight to posed images with a photometric loss: the renderer's end-to-end check.
 
 Random rays from all views per step, each step over a fresh random solid background (targets are
 composited over the same colour through their masks, so the field must explain the silhouette),
@@ -8,28 +8,16 @@ Adam as in Instant-NGP, occupancy grid updates every `update_every` steps.
 from __future__ import annotations
 
 import logging
-import math
 
 import torch
 from tqdm import tqdm
 
+from pfavatar.evaluate.metrics import psnr
 from pfavatar.nerf.config import NerfConfig
+from pfavatar.nerf.field import make_optimizer
 from pfavatar.nerf.render import background_color, render, render_rays
 
 log = logging.getLogger(__name__)
-
-
-def psnr(pred: torch.Tensor, target: torch.Tensor) -> float:
-    mse = float(((pred.float() - target.float()) ** 2).mean())
-    return 10.0 * math.log10(1.0 / max(mse, 1e-12))
-
-
-def make_optimizer(field, lr_grid: float = 1e-2, lr_mlp: float = 1e-2) -> torch.optim.Optimizer:
-    """Adam with Instant-NGP's settings (betas 0.9/0.99, eps 1e-15), separate grid/MLP rates."""
-    grid = list(field.encoding.parameters())
-    ids = {id(p) for p in grid}
-    mlp = [p for p in field.parameters() if id(p) not in ids]
-    return torch.optim.Adam([{"params": grid, "lr": lr_grid}, {"params": mlp, "lr": lr_mlp}], betas=(0.9, 0.99), eps=1e-15)
 
 
 def fit_views(field, occupancy, cameras, images: torch.Tensor, masks: torch.Tensor, cfg: NerfConfig | None = None,
@@ -71,5 +59,5 @@ def view_psnrs(field, occupancy, cameras, images: torch.Tensor, masks: torch.Ten
     out = []
     for cam, img, m in zip(cameras, images.cpu(), masks.cpu()):
         target = img * m[..., None] + bg_t * (1 - m[..., None])
-        out.append(psnr(render(field, occupancy, cam, bg_t, cfg.render)["rgb"].cpu(), target))
+        out.append(psnr(render(field, occupancy, cam, bg_t, cfg.render)["rgb"].cpu().numpy(), target.numpy()))
     return out
