@@ -25,13 +25,13 @@ def one(n: int, steps: int, work: Path) -> dict:
     import numpy as np
     import torch
 
-    from pfavatar.avatar.album import AlbumTerm
+    from pfavatar.avatar.album_term import AlbumTerm
     from pfavatar.avatar.trainer import BoothAvatar, BoothAvatarConfig
     from pfavatar.body.anny_model import AnnyModel
     from pfavatar.body.fit import AlbumFit
     from pfavatar.config import from_dict
     from pfavatar.nerf.config import NerfConfig
-    from pfavatar.synth.album import album_samples, generate, ground_truth_fit
+    from pfavatar.synth.generator import album_samples, generate, ground_truth_fit
     from pfavatar.synth.config import SynthConfig
 
     torch.set_num_threads(2)

@@ -41,7 +41,7 @@ def main():
     from pfavatar.body.anny_model import AnnyModel
     from pfavatar.body.camera import Camera
     from pfavatar.body.poses import random_pose
-    from pfavatar.body.render import render_mesh
+    from pfavatar.body.raster import render_mesh
     from pfavatar.body.skeleton import skeleton_map
     from pfavatar.synth.appearance import bake_texture, sample_look
 

@@ -8,7 +8,7 @@ import numpy as np
 
 from pfavatar.body.anny_model import AnnyModel
 from pfavatar.body.camera import Camera
-from pfavatar.body.render import render_mesh
+from pfavatar.body.raster import render_mesh
 from pfavatar.body.sampler import CameraSampler, CameraSamplerConfig
 from pfavatar.body.skeleton import skeleton_map
 

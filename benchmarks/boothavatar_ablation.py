@@ -21,14 +21,14 @@ from pathlib import Path
 import numpy as np
 
 
-from pfavatar.avatar.album import AlbumTerm
-from pfavatar.avatar.outputs import gt_views_folder, load_gt, protocol_cameras
+from pfavatar.avatar.album_term import AlbumTerm
+from pfavatar.avatar.render import gt_views_folder, load_gt, protocol_cameras
 from pfavatar.avatar.trainer import BoothAvatar, init_field, render_cameras
 from pfavatar.body.config import body_model
 from pfavatar.body.fit import AlbumFit
-from pfavatar.synth.album import ground_truth_fit
+from pfavatar.synth.generator import ground_truth_fit
 from pfavatar.config import deep_merge, from_dict, load_yaml
-from pfavatar.avatar.outputs import write_rgb
+from pfavatar.io.images import write_png
 from pfavatar.evaluate.metrics import composite, evaluate_views
 from pfavatar.nerf.occupancy import OccupancyGrid
 from pfavatar import settings
@@ -113,7 +113,7 @@ def main():
             Path(args.save).mkdir(parents=True, exist_ok=True)
             top = np.concatenate([v["composite"] for v in views], 1)
             bottom = np.concatenate([composite(g[0], g[1]) for g in gts], 1)
-            write_rgb(Path(args.save) / f"{name}.png", np.concatenate([top, bottom], 0))
+            write_png(Path(args.save) / f"{name}.png", np.concatenate([top, bottom], 0))
         print(json.dumps({"variant": name, "steps": steps, "seconds": round(time.time() - t0, 1), "size": args.size,
                           **{k: round(v, 4) for k, v in m.items()}}), flush=True)
 

@@ -22,7 +22,7 @@ STAGES: dict[str, str] = {
     "controlbooth": "pfavatar.diffusion.controlbooth:ControlBoothConfig",
     "nerf": "pfavatar.nerf.config:NerfConfig",
     "boothavatar": "pfavatar.avatar.trainer:BoothAvatarConfig",
-    "render": "pfavatar.avatar.outputs:RenderOutputsConfig",
+    "render": "pfavatar.avatar.render:RenderOutputsConfig",
 }
 
 

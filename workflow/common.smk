@@ -12,7 +12,7 @@ from snakemake.utils import min_version, validate
 from pfavatar import settings
 from pfavatar.diffusion.priors import BODY_POSES, body_poses_folder, prior_set_name
 from pfavatar.errors import ConfigError
-from pfavatar.io.album import list_album
+from pfavatar.io.photos import list_album
 
 min_version("9.0")
 

@@ -34,7 +34,7 @@ import torch
 from scipy.spatial import cKDTree
 
 from pfavatar.body.camera import Camera
-from pfavatar.body.render import rasterize
+from pfavatar.body.raster import rasterize
 
 PERSON, BACKGROUND, UNKNOWN = 1, 0, -1
 

@@ -21,7 +21,7 @@ import torch
 from annotated_types import Ge
 from tqdm import tqdm
 
-from pfavatar.avatar.album import AlbumConfig, AlbumTerm
+from pfavatar.avatar.album_term import AlbumConfig, AlbumTerm
 from pfavatar.avatar.geo import GeoConfig, GeoSampler, geo_loss
 from pfavatar.avatar.schedules import Schedulable, ScheduleConfig, int_at, value_at
 from pfavatar.avatar.sds import NoisePredictor, SDSConfig, sds_loss, timestep_range

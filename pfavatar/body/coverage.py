@@ -16,7 +16,7 @@ import torch
 
 from pfavatar.body.fit import AlbumFit
 from pfavatar.body.model import PARTS, Body
-from pfavatar.body.render import rasterize
+from pfavatar.body.raster import rasterize
 
 REGIONS = ("head", "upper body", "hands", "legs", "feet")
 SIDES = ("front", "back", "sides")

@@ -46,7 +46,7 @@ from annotated_types import Ge, Interval
 from pfavatar.body import kinematics as kin
 from pfavatar.body.camera import Camera, look_at, orbit_eye
 from pfavatar.body.model import NUM_BODY_KP, Body, BodyModel, CanonicalPose, Pose
-from pfavatar.body.render import rasterize
+from pfavatar.body.raster import rasterize
 from pfavatar.config import Count, Fraction, NonNegative, NonNegativeInt, Positive
 
 log = logging.getLogger(__name__)

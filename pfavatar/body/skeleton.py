@@ -20,7 +20,7 @@ import numpy as np
 import torch
 from pfavatar.body.camera import Camera
 from pfavatar.body.model import Body, Pose, PosedBody
-from pfavatar.body.render import rasterize
+from pfavatar.body.raster import rasterize
 from pfavatar.pose.openpose import draw_skeleton
 
 OCCLUSION_RES = 256

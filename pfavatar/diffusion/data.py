@@ -19,6 +19,7 @@ import numpy as np
 import torch
 
 from pfavatar.errors import InputError
+from pfavatar.io.images import crop_square, read_image
 from pfavatar.pose.openpose import draw_skeleton
 
 log = logging.getLogger(__name__)
@@ -39,20 +40,8 @@ class TupleSet:
         return len(self.ids)
 
 
-def _read_rgb(path: Path) -> np.ndarray:
-    img = cv2.imread(str(path), cv2.IMREAD_COLOR)
-    if img is None:
-        raise InputError(f"{path}: missing or not a readable image")
-    return cv2.cvtColor(img, cv2.COLOR_BGR2RGB).astype(np.float32) / 255.0
 
 
-def _read_mask(path: Path, shape: tuple[int, int]) -> np.ndarray:
-    m = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
-    if m is None:
-        raise InputError(f"{path}: missing or not a readable mask")
-    if m.shape != shape:
-        raise InputError(f"{path}: mask size {m.shape[::-1]} differs from its image {shape[::-1]}")
-    return m.astype(np.float32) / 255.0
 
 
 def square_box(mask: np.ndarray, margin: float) -> tuple[int, int, int]:
@@ -68,20 +57,6 @@ def square_box(mask: np.ndarray, margin: float) -> tuple[int, int, int]:
     return int(round(cx - side / 2)), int(round(cy - side / 2)), max(side, 1)
 
 
-def crop_square(img: np.ndarray, box: tuple[int, int, int], size: int, pad: str | float, interp=cv2.INTER_AREA) -> np.ndarray:
-    """Crop `box` (padding outside the image: "replicate" or a constant) and resize to size x size."""
-    x0, y0, side = box
-    h, w = img.shape[:2]
-    top, left = max(0, -y0), max(0, -x0)
-    bottom, right = max(0, y0 + side - h), max(0, x0 + side - w)
-    if pad == "replicate":
-        padded = cv2.copyMakeBorder(img, top, bottom, left, right, cv2.BORDER_REPLICATE)
-    else:
-        value = [float(pad)] * (img.shape[2] if img.ndim == 3 else 1)
-        padded = cv2.copyMakeBorder(img, top, bottom, left, right, cv2.BORDER_CONSTANT, value=value)
-    crop = padded[y0 + top : y0 + top + side, x0 + left : x0 + left + side]
-    out = cv2.resize(crop, (size, size), interpolation=interp if side > size else cv2.INTER_LINEAR)
-    return out.reshape(size, size, -1) if img.ndim == 3 else out
 
 
 def _skeleton(sample: dict, root: Path, box: tuple[int, int, int], size: int, shape: tuple[int, int]) -> np.ndarray:
@@ -103,7 +78,7 @@ def _skeleton(sample: dict, root: Path, box: tuple[int, int, int], size: int, sh
         hands = data.get("hands") or {}
         hl, hr = move(hands.get("left")), move(hands.get("right"))
         return draw_skeleton(move(data["body"]), size, size, hands=(hl, hr) if hl is not None or hr is not None else None)
-    pose = _read_rgb(root / sample["pose_map"])
+    pose = read_image(root / sample["pose_map"])
     if pose.shape[:2] != shape:
         raise InputError(f"{root / sample['pose_map']}: pose map size differs from its image")
     return (crop_square(pose, box, size, 0.0) * 255).round().astype(np.uint8)
@@ -123,8 +98,10 @@ def load_album(
     for s in samples:
         if s.get("kind", "photo") == "head" and not use_head_data:
             continue
-        img = _read_rgb(root / s["image"])
-        mask = _read_mask(root / s["mask"], img.shape[:2])
+        img = read_image(root / s["image"])
+        mask = read_image(root / s["mask"], "gray")
+        if mask.shape != img.shape[:2]:
+            raise InputError(f"{root / s['mask']}: mask size {mask.shape[::-1]} differs from its image {img.shape[1::-1]}")
         box = square_box(mask, margin)
         if background == "white":
             img = img * mask[..., None] + (1.0 - mask[..., None])
@@ -152,10 +129,10 @@ def load_priors(folder: Path, resolution: int) -> TupleSet:
         raise InputError(f"{folder}: not a prior set ({exc})") from None
     rows = {k: [] for k in ("ids", "kinds", "captions", "images", "controls", "masks")}
     for item in index["items"]:
-        img = _read_rgb(folder / item["image"])
+        img = read_image(folder / item["image"])
         if img.shape[:2] != (resolution, resolution):
             img = cv2.resize(img, (resolution, resolution), interpolation=cv2.INTER_AREA)
-        pose = _read_rgb(folder / item["pose_map"])
+        pose = read_image(folder / item["pose_map"])
         if pose.shape[:2] != (resolution, resolution):
             pose = cv2.resize(pose, (resolution, resolution), interpolation=cv2.INTER_AREA)
         rows["images"].append(img)

@@ -32,6 +32,7 @@ from pfavatar.diffusion.backends import (
 )
 from pfavatar.errors import InputError
 from pfavatar.io.atomic import write_json
+from pfavatar.io.images import write_png
 
 log = logging.getLogger(__name__)
 BODY_POSES = "body"  # priors.poses value: the body model's prior_poses rule output
@@ -138,8 +139,8 @@ def generate_priors(
             images = pipe(**kw).images
         for j, i in enumerate(idx):
             name = f"{i:05d}.png"
-            _write_rgb(out / "images" / name, images[j])
-            _write_rgb(out / "poses" / name, poses[i][0].astype(np.float32) / 255.0)
+            write_png(out / "images" / name, images[j])
+            write_png(out / "poses" / name, poses[i][0])
             items.append({"id": f"prior_{i:05d}", "image": f"images/{name}", "pose_map": f"poses/{name}",
                           "prompt": prompts[j], "view": poses[i][1], "seed": cfg.seed * 1_000_003 + i})
     write_json(out / "index.json", {"class_word": class_word, "pose_conditioning": pose_conditioning, "items": items})
@@ -147,10 +148,6 @@ def generate_priors(
     return items
 
 
-def _write_rgb(path: Path, img: np.ndarray) -> None:
-    u8 = (np.clip(img, 0.0, 1.0) * 255).round().astype(np.uint8)
-    if not cv2.imwrite(str(path), cv2.cvtColor(u8, cv2.COLOR_RGB2BGR)):
-        raise OSError(f"{path}: could not write image")
 
 
 def _contact_sheet(out: Path, items: list[dict]) -> None:

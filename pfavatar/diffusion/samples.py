@@ -22,6 +22,7 @@ from pfavatar.diffusion.backends import (
     DiffusionConfig, autocast, autocast_dtype, cast_frozen, device_of, load_components, make_pipeline,
 )
 from pfavatar.diffusion.guidance import apply_personalization
+from pfavatar.io.images import to_uint8
 
 VIEW_PHRASES = {"front": "front view", "side": "side view", "back": "back view", "apose": "front view, A-pose"}
 
@@ -63,14 +64,12 @@ def sample_grid(
         pipe.enable_lora()
     else:
         ref = _generate(make_pipeline(base, cfg.sample_sampler), prompts, controls, *args)
-    rows = [maps, _u8(pers), _u8(ref)]
+    rows = [maps, to_uint8(pers), to_uint8(ref)]
     labels = ["skeleton", "personalized", "base model"]
     _write_grid(out_png, rows, labels, [v for v, _ in views])
     return prompts
 
 
-def _u8(images: np.ndarray) -> np.ndarray:
-    return (np.clip(images, 0, 1) * 255).round().astype(np.uint8)
 
 
 def _write_grid(path: Path, rows: list[np.ndarray], labels: list[str], cols: list[str]) -> None:

@@ -117,7 +117,7 @@ def main(argv=None):
         if gt_root is None:
             raise ConfigError(f"boothavatar.album.fit.source: ground_truth needs a synthetic album with ground truth; "
                               f"{args.album} has none (use source: fitted)")
-        from pfavatar.synth.album import ground_truth_fit
+        from pfavatar.synth.generator import ground_truth_fit
 
         fit = AlbumFit.from_json(ground_truth_fit(gt_root, [p.id for p in photos]), model)
     else:

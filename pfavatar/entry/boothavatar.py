@@ -10,10 +10,9 @@ import json
 import time
 from pathlib import Path
 
-import cv2
 import numpy as np
 
-from pfavatar.avatar.album import AlbumTerm
+from pfavatar.avatar.album_term import AlbumTerm
 from pfavatar.avatar.trainer import BoothAvatar, BoothAvatarConfig, loss_curves_png, render_cameras
 from pfavatar.body.camera import Camera
 from pfavatar.body.config import BodyConfig, body_model
@@ -21,13 +20,11 @@ from pfavatar.body.fit import AlbumFit
 from pfavatar.config import config_hash, from_dict, to_dict
 from pfavatar.entry import common
 from pfavatar.io.atomic import atomic_dir, write_json
+from pfavatar.io.images import write_png
 from pfavatar.nerf.checkpoint import save_field
 from pfavatar.nerf.config import NerfConfig
 
 
-def _save_png(path: Path, rgb: np.ndarray) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    cv2.imwrite(str(path), cv2.cvtColor((np.clip(rgb, 0, 1) * 255 + 0.5).astype(np.uint8), cv2.COLOR_RGB2BGR))
 
 
 def validation_cameras(body, size: int) -> list[Camera]:
@@ -75,7 +72,7 @@ def main(argv=None):
 
     def validate(step: int) -> None:
         views = render_cameras(trainer.field, trainer.occupancy, cams, nerf_cfg)
-        _save_png(val_dir / f"step_{step:06d}.png", np.concatenate([v["composite"] for v in views], axis=1))
+        write_png(val_dir / f"step_{step:06d}.png", np.concatenate([v["composite"] for v in views], axis=1))
 
     fingerprint = config_hash({"boothavatar": to_dict(cfg), "nerf": json.loads(args.nerf), "body": json.loads(args.body),
                                "fit": fit.to_json(), "samples": meta})

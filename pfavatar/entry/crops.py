@@ -11,7 +11,8 @@ from pfavatar.entry import common
 from pfavatar.io.atomic import atomic_dir, write_json
 from pfavatar.io.images import read_png, write_png
 from pfavatar.pose.openpose import draw_skeleton
-from pfavatar.preprocess.crops import CropsConfig, crop_keypoints, crop_square, head_box
+from pfavatar.io.images import crop_square
+from pfavatar.preprocess.crops import CropsConfig, crop_keypoints, head_box
 from pfavatar.preprocess.pose import record_arrays
 from pfavatar.preprocess.report import read_report, write_report
 
@@ -38,8 +39,8 @@ def main(argv=None):
             cid = f"{iid}_head"
             rgb = read_png(ingest / "images" / f"{iid}.png")
             mask = read_png(seg / "masks" / f"{iid}.png", "gray")
-            crop_rgb = crop_square(rgb, x0, y0, side, cfg.size)
-            crop_mask = crop_square(mask, x0, y0, side, cfg.size, cv2.INTER_NEAREST)
+            crop_rgb = crop_square(rgb, (x0, y0, side), cfg.size)
+            crop_mask = crop_square(mask, (x0, y0, side), cfg.size, interp=cv2.INTER_NEAREST)
             cbody = crop_keypoints(body, x0, y0, side, cfg.size)
             chands = tuple(crop_keypoints(h, x0, y0, side, cfg.size) for h in hands)
             write_png(tmp / "images" / f"{cid}.png", crop_rgb)

@@ -6,7 +6,7 @@ from pathlib import Path
 from pfavatar.config import check_subject_name
 from pfavatar.entry import common
 from pfavatar.io.atomic import atomic_dir, write_json
-from pfavatar.synth.album import album_seed, generate
+from pfavatar.synth.generator import album_seed, generate
 from pfavatar.synth.config import SynthConfig
 
 

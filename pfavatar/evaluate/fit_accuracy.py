@@ -25,8 +25,8 @@ import numpy as np
 from pfavatar.body.anny_model import AnnyModel
 from pfavatar.body.camera import Camera
 from pfavatar.body.model import Body, CanonicalPose, Pose
-from pfavatar.body.render import render_mesh
-from pfavatar.synth.album import photo_pose
+from pfavatar.body.raster import render_mesh
+from pfavatar.synth.generator import photo_pose
 
 PHOTO_METRICS = ("pa_mpjpe_mm", "mpjpe_mm", "rotation_error_deg", "silhouette_iou")
 HIPS = (8, 11)  # OpenPose-18 right and left hip: their midpoint is the root of MPJPE

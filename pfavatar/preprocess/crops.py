@@ -10,7 +10,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Annotated
 
-import cv2
 import numpy as np
 from annotated_types import Ge, Gt, Interval
 
@@ -53,15 +52,6 @@ def head_box(body: np.ndarray, width: int, height: int, cfg: CropsConfig) -> tup
     return x0, y0, side
 
 
-def crop_square(img: np.ndarray, x0: int, y0: int, side: int, size: int, interp=cv2.INTER_AREA) -> np.ndarray:
-    """Crop [y0:y0+side, x0:x0+side] (black outside the image) and resize to size x size."""
-    h, w = img.shape[:2]
-    out = np.zeros((side, side) + img.shape[2:], dtype=img.dtype)
-    sx0, sy0 = max(x0, 0), max(y0, 0)
-    sx1, sy1 = min(x0 + side, w), min(y0 + side, h)
-    out[sy0 - y0 : sy1 - y0, sx0 - x0 : sx1 - x0] = img[sy0:sy1, sx0:sx1]
-    interp = interp if side > size else cv2.INTER_LINEAR
-    return cv2.resize(out, (size, size), interpolation=interp)
 
 
 def crop_keypoints(kp: np.ndarray | None, x0: int, y0: int, side: int, size: int) -> np.ndarray | None:

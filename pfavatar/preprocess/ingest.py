@@ -17,7 +17,7 @@ from annotated_types import Ge
 
 from pfavatar.config import Count
 from pfavatar.errors import InputError
-from pfavatar.io.album import UnusableImage, list_album, read_album_image
+from pfavatar.io.photos import UnusableImage, list_album, read_album_image
 from pfavatar.io.images import write_png
 from pfavatar.preprocess.report import require_min_images, stage_report
 

@@ -17,7 +17,7 @@ import numpy as np
 import torch
 
 from pfavatar.body.model import Body
-from pfavatar.body.render import interpolate, rasterize_2d
+from pfavatar.body.raster import interpolate, rasterize_2d
 
 SKIN_TONES = {  # linear-ish sRGB in [0, 1]
     "porcelain": (0.96, 0.82, 0.74), "light": (0.91, 0.74, 0.62), "medium": (0.80, 0.60, 0.46),

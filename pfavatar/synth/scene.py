@@ -8,7 +8,7 @@ import cv2
 import numpy as np
 
 from pfavatar.body.camera import Camera, look_at
-from pfavatar.body.render import Light
+from pfavatar.body.raster import Light
 
 FRAMINGS = ("full", "knees_up", "upper_body", "face")
 

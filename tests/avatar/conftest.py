@@ -41,7 +41,7 @@ def album(tmp_path_factory):
 
     from pfavatar.body.anny_model import AnnyModel
     from pfavatar.body.fit import AlbumFit
-    from pfavatar.synth.album import album_samples, generate, ground_truth_fit
+    from pfavatar.synth.generator import album_samples, generate, ground_truth_fit
     from pfavatar.synth.config import SynthConfig
 
     root = tmp_path_factory.mktemp("results")

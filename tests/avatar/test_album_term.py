@@ -4,8 +4,8 @@
 import numpy as np
 import torch
 
-from pfavatar.avatar.album import AlbumConfig, AlbumTerm
-from pfavatar.avatar.outputs import load_gt, protocol_cameras
+from pfavatar.avatar.album_term import AlbumConfig, AlbumTerm
+from pfavatar.avatar.render import load_gt, protocol_cameras
 from pfavatar.avatar.trainer import BoothAvatar, BoothAvatarConfig, TrainConfig, WeightsConfig, render_cameras
 from pfavatar.evaluate.metrics import evaluate_views
 

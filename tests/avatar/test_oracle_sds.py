@@ -11,7 +11,7 @@ from pfavatar.avatar.sds import SDSConfig
 from pfavatar.avatar.trainer import BoothAvatar, BoothAvatarConfig, TrainConfig, WeightsConfig, render_cameras
 from pfavatar.avatar.geo import GeoConfig
 from pfavatar.body.camera import Camera
-from pfavatar.body.render import render_mesh
+from pfavatar.body.raster import render_mesh
 from pfavatar.body.sampler import CameraSamplerConfig, PartZoom
 from pfavatar.evaluate.metrics import psnr
 

@@ -4,7 +4,7 @@ from scipy.spatial import cKDTree
 
 from pfavatar.avatar.photo_rays import BACKGROUND, PERSON, PhotoSource, composite_rays
 from pfavatar.body.camera import Camera
-from pfavatar.body.render import rasterize
+from pfavatar.body.raster import rasterize
 
 
 def _sphere(n=3000, r=0.3):

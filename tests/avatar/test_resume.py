@@ -29,7 +29,7 @@ def test_resume_with_sds_and_album_term_is_bit_identical(body, small_nerf, album
     """The full loss (SDS through a real GuidanceModel with prompts and skeleton control, the
     album term, L_geo): a run killed after step 3 and resumed ends bit-identical to an
     uninterrupted one, and actually used every term."""
-    from pfavatar.avatar.album import AlbumConfig, AlbumTerm
+    from pfavatar.avatar.album_term import AlbumConfig, AlbumTerm
     from pfavatar.avatar.trainer import WeightsConfig
     from pfavatar.diffusion.backends import DiffusionConfig
     from pfavatar.diffusion.guidance import GuidanceModel

@@ -5,7 +5,7 @@ import torch
 from pfavatar.body.camera import Camera
 from pfavatar.body.model import PARTS
 from pfavatar.body.poses import PoseSampling, random_pose, walk_pose
-from pfavatar.body.render import render_mesh
+from pfavatar.body.raster import render_mesh
 
 
 def test_canonical_frame_and_a_pose(body):

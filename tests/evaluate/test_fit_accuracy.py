@@ -8,7 +8,7 @@ import torch
 
 from pfavatar.body.kinematics import rotvec_to_matrix
 from pfavatar.evaluate.fit_accuracy import fit_accuracy, procrustes_align
-from pfavatar.synth.album import ground_truth_fit
+from pfavatar.synth.generator import ground_truth_fit
 from pfavatar.synth.config import SynthConfig
 
 SMALL = SynthConfig(n_photos=2, width=96, height=128, gt_size=64, texture_size=128, supersample=1,
@@ -18,7 +18,7 @@ IDS = ["img_0001", "img_0002"]
 
 @pytest.fixture(scope="module")
 def album(tmp_path_factory):
-    from pfavatar.synth.album import generate
+    from pfavatar.synth.generator import generate
 
     out = tmp_path_factory.mktemp("fit_album") / "fa"
     out.mkdir()

@@ -5,7 +5,7 @@ import OpenImageIO as oiio
 import pytest
 from PIL import Image
 
-from pfavatar.io.album import UnusableImage, list_album, read_album_image
+from pfavatar.io.photos import UnusableImage, list_album, read_album_image
 
 
 def oiio_write(path, arr, fmt=oiio.UINT8, attrs=None):

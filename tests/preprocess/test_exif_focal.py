@@ -6,7 +6,7 @@ import numpy as np
 import OpenImageIO as oiio
 
 from pfavatar.entry.bodyfit import focal_px
-from pfavatar.io.album import read_album_image
+from pfavatar.io.photos import read_album_image
 
 
 def _jpeg(path, f35=None):

@@ -85,6 +85,6 @@ rule render:
     resources:
         mem_mb=8000,
     shell:
-        "python -m pfavatar.entry.render_avatar --params {params.cfg:q} --nerf {params.nerf:q} --body {params.body:q}"
+        "python -m pfavatar.entry.render --params {params.cfg:q} --nerf {params.nerf:q} --body {params.body:q}"
         " --avatar {input.avatar} --prep {input.prep} --bodyfit {input.bodyfit} --controlbooth {input.controlbooth} --album {params.album:q}"
         " --threads {threads} --out {output} --log {log}"

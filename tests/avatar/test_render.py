@@ -1,6 +1,7 @@
 import numpy as np
 
-from pfavatar.avatar.outputs import read_rgb, summary_page
+from pfavatar.avatar.render import summary_page
+from pfavatar.io.images import read_image
 
 
 def test_summary_page_lays_out_every_section_in_order(tmp_path):
@@ -11,7 +12,7 @@ def test_summary_page_lays_out_every_section_in_order(tmp_path):
     summary_page(path, [solid(64, 48, colours["album"])] * 3, solid(100, 300, colours["samples"]),
                  [solid(64, 64, colours["renders"])] * 4, [solid(64, 64, colours["gt"])] * 4,
                  solid(200, 3000, colours["curves"]), ["line one", "PSNR 20.00 dB"], width=800)
-    out = read_rgb(path)
+    out = read_image(path)
     assert out.shape[1] == 800
     rows = {}
     for name, c in colours.items():

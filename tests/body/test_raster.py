@@ -2,7 +2,7 @@ import numpy as np
 import torch
 
 from pfavatar.body.camera import Camera
-from pfavatar.body.render import rasterize, render_mesh
+from pfavatar.body.raster import rasterize, render_mesh
 
 
 def _quad(z=0.0):

@@ -18,7 +18,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Literal
 
-import cv2
 import numpy as np
 import torch
 from annotated_types import Ge, Interval
@@ -27,7 +26,7 @@ from scipy.spatial import cKDTree
 from pfavatar.avatar.photo_rays import PERSON, PhotoSource, RayBatch, composite_rays
 from pfavatar.body.fit import AlbumFit, FitConfig
 from pfavatar.config import Count, NonNegative, NonNegativeInt, Positive
-from pfavatar.errors import InputError
+from pfavatar.io.images import read_image
 
 log = logging.getLogger(__name__)
 
@@ -55,15 +54,6 @@ class AlbumConfig:
     surface_points_per_step: Count = 4096  # surface points of that term per step
 
 
-def _read_image(path: Path, size: tuple[int, int] | None, gray: bool = False) -> np.ndarray:
-    img = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE if gray else cv2.IMREAD_COLOR)
-    if img is None:
-        raise InputError(f"{path}: cannot read image")
-    if size is not None and (img.shape[1], img.shape[0]) != size:
-        img = cv2.resize(img, size, interpolation=cv2.INTER_AREA)
-    if gray:
-        return img.astype(np.float32) / 255.0
-    return cv2.cvtColor(img, cv2.COLOR_BGR2RGB).astype(np.float32) / 255.0
 
 
 @dataclass
@@ -104,8 +94,8 @@ class AlbumTerm:
             W0, H0 = int(s["width"]), int(s["height"])
             scale = cfg.resolution / max(W0, H0) if cfg.resolution else 1.0
             W, H = max(8, round(W0 * scale)), max(8, round(H0 * scale))
-            image = _read_image(results_root / s["image"], (W, H))
-            mask = _read_image(results_root / s["mask"], (W, H), gray=True)
+            image = read_image(results_root / s["image"], "rgb", (W, H))
+            mask = read_image(results_root / s["mask"], "gray", (W, H))
             posed = body.pose(pf.pose)
             src = PhotoSource(image, mask, pf.camera.resized(W, H), posed.vertices.numpy(), posed.vertex_transforms.numpy(),
                               body.faces.numpy(), cfg.max_distance, cfg.dilate_px, body.vertices.numpy())

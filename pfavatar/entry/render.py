@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from pfavatar.avatar.outputs import (
-    RenderOutputsConfig, gt_views_folder, load_gt, protocol_cameras, read_rgb, summary_page, write_mask, write_rgb,
+from pfavatar.avatar.render import (
+    RenderOutputsConfig, gt_views_folder, load_gt, protocol_cameras, summary_page,
 )
 from pfavatar.avatar.trainer import init_field, render_cameras
 from pfavatar.body.config import BodyConfig, body_model, build_body
@@ -25,6 +25,7 @@ from pfavatar.config import from_dict
 from pfavatar.entry import common
 from pfavatar.evaluate.metrics import evaluate_views
 from pfavatar.io.atomic import atomic_dir, write_json
+from pfavatar.io.images import read_image, write_png
 from pfavatar.nerf.checkpoint import load_field
 from pfavatar.nerf.config import NerfConfig
 from pfavatar.nerf.export import extract_mesh, write_glb, write_turntable
@@ -61,8 +62,8 @@ def main(argv=None):
             shutil.copy2(src / name, tmp / name)
         (tmp / "views").mkdir()
         for yaw, v in zip((0, 90, 180, 270), views):
-            write_rgb(tmp / "views" / f"rgb_{yaw:03d}.png", v["composite"])
-            write_mask(tmp / "views" / f"mask_{yaw:03d}.png", v["alpha"])
+            write_png(tmp / "views" / f"rgb_{yaw:03d}.png", v["composite"])
+            write_png(tmp / "views" / f"mask_{yaw:03d}.png", v["alpha"])
         write_json(tmp / "views" / "cameras.json", {f"{y:03d}": c.to_json() for y, c in zip((0, 90, 180, 270), cams)})
         if gt_folder is not None:
             gts = load_gt(gt_folder, cfg.view_size)
@@ -86,7 +87,7 @@ def main(argv=None):
         # the one-page summary
         samples = json.loads((Path(args.prep) / "samples.json").read_text())
         root = Path(args.prep).parent.parent
-        album = [read_rgb(root / s["image"]) for s in samples["samples"] if s.get("kind") == "photo"][:8]
+        album = [read_image(root / s["image"]) for s in samples["samples"] if s.get("kind") == "photo"][:8]
         grid = Path(args.controlbooth) / "samples.png" if args.controlbooth else None
         lines = [f"subject {samples['subject']}  steps {json.loads((src / 'manifest.json').read_text()).get('steps')}"]
         report = json.loads((src / "album_report.json").read_text())
@@ -103,9 +104,9 @@ def main(argv=None):
                     m = evaluation[k]["mean"]
                     lines.append(f"{k}: PSNR {m['psnr']:.2f} dB  PSNR in union of masks {m['psnr_union']:.2f} dB  "
                                  f"SSIM {m['ssim']:.3f}  mask IoU {m['mask_iou']:.3f}")
-        summary_page(tmp / "summary.png", album, read_rgb(grid) if grid is not None and grid.is_file() else None,
+        summary_page(tmp / "summary.png", album, read_image(grid) if grid is not None and grid.is_file() else None,
                      [v["composite"] for v in views], [g[0] for g in gts] if evaluation else None,
-                     read_rgb(src / "loss_curves.png"), lines)
+                     read_image(src / "loss_curves.png"), lines)
         write_json(tmp / "manifest.json", common.manifest("render", cfg, None, started, nerf=json.loads(args.nerf),
                                                           evaluation=evaluation["avatar"]["mean"] if evaluation else None))
 

@@ -17,6 +17,7 @@ import numpy as np
 from annotated_types import Ge
 
 from pfavatar.body.camera import Camera
+from pfavatar.io.images import read_image, write_png
 
 GT_YAWS = (0, 90, 180, 270)
 
@@ -33,21 +34,12 @@ class RenderOutputsConfig:
     metrics: tuple[str, ...] = ()  # extra learned metrics (lpips, clip_i, dino: need local weights, see pfavatar.evaluate)
 
 
-def read_rgb(path: Path) -> np.ndarray:
-    img = cv2.imread(str(path), cv2.IMREAD_COLOR)
-    return cv2.cvtColor(img, cv2.COLOR_BGR2RGB).astype(np.float32) / 255.0
 
 
-def read_mask(path: Path) -> np.ndarray:
-    return cv2.imread(str(path), cv2.IMREAD_GRAYSCALE).astype(np.float32) / 255.0
 
 
-def write_rgb(path: Path, rgb: np.ndarray) -> None:
-    cv2.imwrite(str(path), cv2.cvtColor((np.clip(rgb, 0, 1) * 255 + 0.5).astype(np.uint8), cv2.COLOR_RGB2BGR))
 
 
-def write_mask(path: Path, mask: np.ndarray) -> None:
-    cv2.imwrite(str(path), (np.clip(mask, 0, 1) * 255 + 0.5).astype(np.uint8))
 
 
 def gt_views_folder(album: Path) -> Path | None:
@@ -68,8 +60,8 @@ def protocol_cameras(body, size: int, gt_folder: Path | None) -> list[Camera]:
 def load_gt(gt_folder: Path, size: int) -> list[tuple[np.ndarray, np.ndarray]]:
     out = []
     for y in GT_YAWS:
-        rgb = read_rgb(gt_folder / f"rgb_{y:03d}.png")
-        mask = read_mask(gt_folder / f"mask_{y:03d}.png")
+        rgb = read_image(gt_folder / f"rgb_{y:03d}.png")
+        mask = read_image(gt_folder / f"mask_{y:03d}.png", "gray")
         if rgb.shape[0] != size:
             rgb = cv2.resize(rgb, (size, size), interpolation=cv2.INTER_AREA)
             mask = cv2.resize(mask, (size, size), interpolation=cv2.INTER_AREA)
@@ -119,4 +111,4 @@ def summary_page(path: Path, album: list[np.ndarray], samples: np.ndarray | None
     for i, line in enumerate(lines):
         cv2.putText(text, line, (8, 20 + 22 * i), cv2.FONT_HERSHEY_SIMPLEX, 0.55, (0, 0, 0), 1, cv2.LINE_AA)
     rows.append(text.astype(np.float32) / 255.0)
-    write_rgb(path, np.concatenate(rows, axis=0))
+    write_png(path, np.concatenate(rows, axis=0))

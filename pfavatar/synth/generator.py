@@ -25,7 +25,6 @@ import logging
 import zlib
 from pathlib import Path
 
-import cv2
 import numpy as np
 import torch
 from tqdm import tqdm
@@ -34,10 +33,11 @@ from pfavatar.body.anny_model import AnnyModel
 from pfavatar.body.camera import Camera
 from pfavatar.body.model import Body, CanonicalPose, Pose
 from pfavatar.body.poses import PoseSampling, random_pose, walk_pose
-from pfavatar.body.render import Light, render_mesh
+from pfavatar.body.raster import Light, render_mesh
 from pfavatar.body.sampler import view_label
 from pfavatar.body.skeleton import project_keypoints
 from pfavatar.io.atomic import write_json
+from pfavatar.io.images import write_png
 from pfavatar.synth.appearance import Look, bake_texture, sample_look
 from pfavatar.synth.config import SynthConfig
 from pfavatar.synth.scene import FRAMINGS, background, light, occluder, place_camera
@@ -75,14 +75,8 @@ def gt_light(camera: Camera) -> Light:
     return Light(tuple(float(v) for v in d), ambient=0.6, diffuse=0.45)
 
 
-def _save_rgb(path: Path, rgb: np.ndarray) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    cv2.imwrite(str(path), cv2.cvtColor((np.clip(rgb, 0, 1) * 255 + 0.5).astype(np.uint8), cv2.COLOR_RGB2BGR))
 
 
-def _save_mask(path: Path, mask: np.ndarray) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    cv2.imwrite(str(path), (np.clip(mask, 0, 1) * 255 + 0.5).astype(np.uint8))
 
 
 def load_body(album: str | Path) -> Body:
@@ -133,7 +127,7 @@ def generate(cfg: SynthConfig, name: str, out: Path) -> dict:
     body = AnnyModel().build(shape)
     texture = bake_texture(body, look, cfg.texture_size, rng)
     gt = out / "gt"
-    _save_rgb(gt / "texture.png", texture)
+    write_png(gt / "texture.png", texture)
     write_json(gt / "subject.json", {"name": name, "seed": album_seed(cfg, name), "class_word": word,
                                      "body": body.to_json(), "look": look.to_json(), "description": look.describe()})
     tex = torch.from_numpy(texture)
@@ -146,8 +140,8 @@ def generate(cfg: SynthConfig, name: str, out: Path) -> dict:
     for yaw in GT_YAWS:
         cam = gt_camera(body, yaw, cfg.gt_size)
         r = draw(cam, body.vertices, gt_light(cam), (1.0, 1.0, 1.0))
-        _save_rgb(gt / "views" / f"rgb_{yaw:03d}.png", r.rgb)
-        _save_mask(gt / "views" / f"mask_{yaw:03d}.png", r.alpha)
+        write_png(gt / "views" / f"rgb_{yaw:03d}.png", r.rgb)
+        write_png(gt / "views" / f"mask_{yaw:03d}.png", r.alpha)
         cams[f"{yaw:03d}"] = cam.to_json()
     write_json(gt / "views" / "cameras.json", {"cameras": cams, "background": [1.0, 1.0, 1.0],
                                                "light": "gt_light: from the viewer and 0.6 above; ambient 0.6, diffuse 0.45"})
@@ -179,9 +173,9 @@ def generate(cfg: SynthConfig, name: str, out: Path) -> dict:
             person[m] = 0.0
         exposure = float(rng.uniform(0.85, 1.15))
         rgb = np.clip(rgb * exposure + rng.normal(0, 0.012, rgb.shape), 0, 1)
-        _save_rgb(out / "images" / f"{pid}.png", rgb)
-        _save_mask(gt / "masks" / f"{pid}.png", person)
-        _save_mask(gt / "silhouettes" / f"{pid}.png", r.alpha)
+        write_png(out / "images" / f"{pid}.png", rgb)
+        write_png(gt / "masks" / f"{pid}.png", person)
+        write_png(gt / "silhouettes" / f"{pid}.png", r.alpha)
         sk = project_keypoints(body, cam, posed)
         write_json(gt / "keypoints" / f"{pid}.json", sk.to_json(cfg.width, cfg.height))
         records.append({"id": pid, "image": f"images/{pid}.png", "camera": cam.to_json(), "pose": pose.to_json(body.joint_names),

@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 
 from pfavatar.body.camera import Camera
-from pfavatar.body.render import rasterize
+from pfavatar.body.raster import rasterize
 from pfavatar.config import from_dict
 from pfavatar.errors import ConfigError
-from pfavatar.synth.album import load_body, photo_pose
+from pfavatar.synth.generator import load_body, photo_pose
 from pfavatar.synth.config import SynthConfig
 
 SMALL = SynthConfig(n_photos=3, width=96, height=128, gt_size=96, texture_size=256, supersample=1, occluder_probability=0.5)
@@ -16,7 +16,7 @@ SMALL = SynthConfig(n_photos=3, width=96, height=128, gt_size=96, texture_size=2
 
 @pytest.fixture(scope="module")
 def album(tmp_path_factory):
-    from pfavatar.synth.album import generate
+    from pfavatar.synth.generator import generate
 
     out = tmp_path_factory.mktemp("album") / "tiny"
     out.mkdir()
@@ -44,7 +44,7 @@ def test_layout(album):
 
 
 def test_generator_is_deterministic(album, tmp_path):
-    from pfavatar.synth.album import generate
+    from pfavatar.synth.generator import generate
 
     again = tmp_path / "tiny"
     again.mkdir()
@@ -76,7 +76,7 @@ def test_recorded_poses_reproduce_photo_silhouettes(album):
 
 
 def test_shape_and_pattern_overrides_change_nothing_else():
-    from pfavatar.synth.album import sample_subject
+    from pfavatar.synth.generator import sample_subject
 
     base_shape, base_look, _ = sample_subject(np.random.default_rng(7), SynthConfig())
     shape, look, _ = sample_subject(np.random.default_rng(7), SynthConfig(shape={"height": 0.9}, pattern="dots"))
@@ -90,7 +90,7 @@ def test_shape_and_pattern_overrides_change_nothing_else():
 
 
 def test_ground_truth_fit_format(album):
-    from pfavatar.synth.album import ground_truth_fit
+    from pfavatar.synth.generator import ground_truth_fit
 
     fit = ground_truth_fit(album, ["img_0002"])
     assert fit["source"] == "ground_truth" and fit["body"] == json.loads((album / "gt" / "subject.json").read_text())["body"]
