@@ -13,8 +13,15 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+import torch
 
+from pfavatar.avatar.trainer import render_cameras
 from pfavatar.body.camera import Camera
+from pfavatar.body.config import body_model
+from pfavatar.body.model import CanonicalPose
+from pfavatar.io.atomic import write_json
+from pfavatar.nerf.checkpoint import load_field
+from pfavatar.nerf.export import extract_mesh, write_glb, write_turntable
 
 GT_YAWS = (0, 90, 180, 270)
 
@@ -46,6 +53,32 @@ def write_rgb(path: Path, rgb: np.ndarray) -> None:
 
 def write_mask(path: Path, mask: np.ndarray) -> None:
     cv2.imwrite(str(path), (np.clip(mask, 0, 1) * 255 + 0.5).astype(np.uint8))
+
+
+def load_avatar(folder: Path, body_cfg):
+    """(field, occupancy, body) of a `boothavatar/<subject>` (or `avatar/<subject>`) folder: the
+    NeRF and the fitted canonical body it lives in."""
+    field, occupancy = load_field(Path(folder) / "avatar.safetensors")
+    fitted = json.loads((Path(folder) / "avatar.json").read_text())["extra"]["body"]
+    return field, occupancy, body_model(body_cfg).build(fitted["shape"], CanonicalPose(**fitted["canonical"]))
+
+
+def write_avatar_files(folder: Path, field, occupancy, cams: list[Camera], cfg: RenderOutputsConfig, nerf_cfg) -> list[dict]:
+    """views/rgb_*.png, mask_*.png and cameras.json (yaws 0/90/180/270), turntable.mp4 and
+    avatar.glb as configured; returns the rendered views (`render_cameras`' dicts)."""
+    with torch.no_grad():
+        views = render_cameras(field, occupancy, cams, nerf_cfg)
+    (folder / "views").mkdir(exist_ok=True)
+    for yaw, v in zip(GT_YAWS, views):
+        write_rgb(folder / "views" / f"rgb_{yaw:03d}.png", v["composite"])
+        write_mask(folder / "views" / f"mask_{yaw:03d}.png", v["alpha"])
+    write_json(folder / "views" / "cameras.json", {f"{y:03d}": c.to_json() for y, c in zip(GT_YAWS, cams)})
+    if cfg.turntable:
+        write_turntable(folder / "turntable.mp4", field, occupancy, nerf_cfg.export, nerf_cfg.render)
+    if cfg.mesh:
+        v, f, c = extract_mesh(field, nerf_cfg.export.mesh_resolution, nerf_cfg.export.mesh_density_level)
+        write_glb(folder / "avatar.glb", v, f, c)
+    return views
 
 
 def gt_views_folder(album: Path) -> Path | None:
@@ -104,15 +137,22 @@ def _label(width: int, text: str) -> np.ndarray:
 def summary_page(path: Path, album: list[np.ndarray], samples: np.ndarray | None, renders: list[np.ndarray],
                  gts: list[np.ndarray] | None, curves: np.ndarray | None, lines: list[str], width: int = 1400) -> None:
     """One PNG: album photos, ControlBooth sample grid, avatar renders (and GT), loss curves, figures."""
-    rows = [_label(width, "album"), _row(album, 200, width)]
+    sections = [("album", album, 200)]
     if samples is not None:
-        rows += [_label(width, "ControlBooth samples (skeleton / personalized / base)"),
-                 _row([samples], min(360, samples.shape[0]), width)]
-    rows += [_label(width, "avatar: GT-protocol views 0/90/180/270"), _row(renders, 300, width)]
+        sections.append(("ControlBooth samples (skeleton / personalized / base)", [samples], min(360, samples.shape[0])))
+    sections.append(("avatar: GT-protocol views 0/90/180/270", renders, 300))
     if gts:
-        rows += [_label(width, "ground truth"), _row(gts, 300, width)]
+        sections.append(("ground truth", gts, 300))
     if curves is not None:
-        rows += [_label(width, "loss curves"), _row([curves], min(260, curves.shape[0]), width)]
+        sections.append(("loss curves", [curves], min(260, curves.shape[0])))
+    page(path, sections, lines, width)
+
+
+def page(path: Path, sections: list[tuple[str, list[np.ndarray], int]], lines: list[str], width: int = 1400) -> None:
+    """One PNG of captioned image rows (caption, images, row height in px) and lines of text."""
+    rows = []
+    for caption, images, height in sections:
+        rows += [_label(width, caption), _row(images, height, width)]
     text = np.full((22 * len(lines) + 10, width, 3), 255, np.uint8)
     for i, line in enumerate(lines):
         cv2.putText(text, line, (8, 20 + 22 * i), cv2.FONT_HERSHEY_SIMPLEX, 0.55, (0, 0, 0), 1, cv2.LINE_AA)

@@ -96,13 +96,20 @@ class BoothAvatar:
     """Owns the field, its optimizer and the loss terms; `train` runs (or resumes) the loop."""
 
     def __init__(self, cfg: BoothAvatarConfig, nerf_cfg: NerfConfig, body, guidance=None, album: AlbumTerm | None = None,
-                 class_word: str = "person", token: str = "sks", predictor_factory: Callable | None = None):
+                 class_word: str = "person", token: str = "sks", predictor_factory: Callable | None = None,
+                 start: tuple[AvatarField, OccupancyGrid] | None = None):
+        """`start`: a trained field and its occupancy grid to continue distilling from (default:
+        the body-only initialisation)."""
         self.cfg, self.nerf_cfg, self.body, self.guidance, self.album = cfg, nerf_cfg, body, guidance, album
         self.class_word, self.token = class_word, token
         torch.manual_seed(cfg.train.seed)
-        self.field = init_field(nerf_cfg, body)
-        self.occupancy = OccupancyGrid(nerf_cfg.occupancy, field=self.field)
-        self.occupancy.update(self.field, step=0)
+        if start is None:
+            self.field = init_field(nerf_cfg, body)
+            self.occupancy = OccupancyGrid(nerf_cfg.occupancy, field=self.field)
+            self.occupancy.update(self.field, step=0)
+        else:
+            self.field, self.occupancy = start
+        self.sds_field = self.field  # what SDS renders (a region edit renders the field only inside its region)
         self.optimizer = make_optimizer(self.field, 1.0, 1.0)  # rates set per step from the schedule
         self.gen = torch.Generator().manual_seed(cfg.train.seed)
         self.sampler = CameraSampler(body, cfg.camera)
@@ -152,7 +159,7 @@ class BoothAvatar:
         sample = self.sampler.sample(self.gen, progress=step / max(1, total))
         cam = sample.camera.resized(res, res)
         bg = background_color(self.nerf_cfg.render.train_background, self.gen)
-        out = render(self.field, self.occupancy, cam, bg_color=bg, cfg=self.nerf_cfg.render, generator=self.gen)
+        out = render(self.sds_field, self.occupancy, cam, bg_color=bg, cfg=self.nerf_cfg.render, generator=self.gen)
         img = out["rgb"].permute(2, 0, 1)[None]
         size = cfg.train.unet_resolution
         if res != size:
@@ -173,15 +180,11 @@ class BoothAvatar:
                         "view": sample.view, "part": sample.part}
 
     # ---- the loop ----
-    def train_step(self, step: int, total: int) -> dict:
+    def losses(self, step: int, total: int) -> tuple[torch.Tensor, dict]:
+        """This step's weighted total loss and its log row (one value per term)."""
         cfg = self.cfg
-        lr = value_at(cfg.train.lr, step, total)
-        for group in self.optimizer.param_groups:
-            group["lr"] = lr
-        if step > 0 and step % self.nerf_cfg.occupancy.update_every == 0:
-            self.occupancy.update(self.field, step=step, generator=self.gen)
         loss = torch.zeros(())
-        row: dict = {"step": step, "lr": lr}
+        row: dict = {"step": step}
         w_sds = value_at(cfg.weights.sds, step, total)
         if w_sds > 0 and self.has_predictor:
             l_sds, info = self.sds_term(step, total)
@@ -201,6 +204,16 @@ class BoothAvatar:
                                      + cfg.album.surface_weight * terms.get("surface", 0.0)
                                      + cfg.album.prior_weight * terms.get("prior", 0.0))
             row.update({k: float(v.detach()) for k, v in terms.items()})
+        return loss, row
+
+    def train_step(self, step: int, total: int) -> dict:
+        lr = value_at(self.cfg.train.lr, step, total)
+        for group in self.optimizer.param_groups:
+            group["lr"] = lr
+        if step > 0 and step % self.nerf_cfg.occupancy.update_every == 0:
+            self.occupancy.update(self.field, step=step, generator=self.gen)
+        loss, row = self.losses(step, total)
+        row["lr"] = lr
         self.optimizer.zero_grad(set_to_none=True)
         if loss.requires_grad:
             loss.backward()
@@ -229,7 +242,7 @@ class BoothAvatar:
             self.history, self.skipped = extra["history"], extra["skipped"]
             log.info("resumed at step %d from %s", self.step, state)
         t0 = time.time()
-        bar = tqdm(total=cfg.steps, initial=self.step, desc="boothavatar", mininterval=2.0)
+        bar = tqdm(total=cfg.steps, initial=self.step, desc=type(self).__name__.lower(), mininterval=2.0)
         while self.step < cfg.steps:
             row = self.train_step(self.step, cfg.steps)
             self.history.append(row)
@@ -269,7 +282,7 @@ def loss_curves_png(history: list[dict], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    keys = [k for k in ("loss", "sds", "geo", "photo", "surface", "silhouette", "opacity", "prior", "sds_grad") if any(k in r for r in history)]
+    keys = [k for k in ("loss", "sds", "geo", "preserve", "photo", "surface", "silhouette", "opacity", "prior", "sds_grad") if any(k in r for r in history)]
     fig, axes = plt.subplots(1, len(keys), figsize=(3.2 * len(keys), 2.6), squeeze=False)
     for ax, k in zip(axes[0], keys):
         steps = np.array([r["step"] for r in history if k in r and np.isfinite(r[k])])

@@ -15,18 +15,15 @@ import numpy as np
 import torch
 
 from pfavatar.avatar.outputs import (
-    RenderOutputsConfig, gt_views_folder, load_gt, protocol_cameras, read_rgb, summary_page, write_mask, write_rgb,
+    RenderOutputsConfig, gt_views_folder, load_avatar, load_gt, protocol_cameras, read_rgb, summary_page, write_avatar_files,
 )
 from pfavatar.avatar.trainer import init_field, render_cameras
-from pfavatar.body.config import BodyConfig, body_model, build_body
-from pfavatar.body.model import CanonicalPose
+from pfavatar.body.config import BodyConfig, build_body
 from pfavatar.config import from_dict
 from pfavatar.entry import common
 from pfavatar.evaluate.metrics import evaluate_views
 from pfavatar.io.atomic import atomic_dir, write_json
-from pfavatar.nerf.checkpoint import load_field
 from pfavatar.nerf.config import NerfConfig
-from pfavatar.nerf.export import extract_mesh, write_glb, write_turntable
 from pfavatar.nerf.occupancy import OccupancyGrid
 
 
@@ -45,23 +42,15 @@ def main(argv=None):
     nerf_cfg = from_dict(NerfConfig, json.loads(args.nerf), prefix="nerf")
     started = time.time()
     src = Path(args.avatar)
-    field, occupancy = load_field(src / "avatar.safetensors")
     body_cfg = from_dict(BodyConfig, json.loads(args.body), prefix="body")
-    fitted = json.loads((src / "avatar.json").read_text())["extra"]["body"]  # the avatar's canonical body
-    body = body_model(body_cfg).build(fitted["shape"], CanonicalPose(**fitted["canonical"]))
+    field, occupancy, body = load_avatar(src, body_cfg)
     gt_folder = gt_views_folder(Path(args.album)) if cfg.evaluate else None
     cams = protocol_cameras(body, cfg.view_size, gt_folder)
-    with torch.no_grad():
-        views = render_cameras(field, occupancy, cams, nerf_cfg)
     evaluation = None
     with atomic_dir(args.out) as tmp:
         for name in ("avatar.safetensors", "avatar.json", "loss_curves.png", "album_report.json", "history.json"):
             shutil.copy2(src / name, tmp / name)
-        (tmp / "views").mkdir()
-        for yaw, v in zip((0, 90, 180, 270), views):
-            write_rgb(tmp / "views" / f"rgb_{yaw:03d}.png", v["composite"])
-            write_mask(tmp / "views" / f"mask_{yaw:03d}.png", v["alpha"])
-        write_json(tmp / "views" / "cameras.json", {f"{y:03d}": c.to_json() for y, c in zip((0, 90, 180, 270), cams)})
+        views = write_avatar_files(tmp, field, occupancy, cams, cfg, nerf_cfg)
         if gt_folder is not None:
             gts = load_gt(gt_folder, cfg.view_size)
             evaluation = {"avatar": evaluate_views([(v["rgb"], v["alpha"]) for v in views], gts, cfg.metrics)}
@@ -76,11 +65,6 @@ def main(argv=None):
             evaluation["gt"] = str(gt_folder)
             write_json(tmp / "evaluation.json", evaluation)
             common.log.info("evaluation: %s", {k: v["mean"] for k, v in evaluation.items() if isinstance(v, dict)})
-        if cfg.turntable:
-            write_turntable(tmp / "turntable.mp4", field, occupancy, nerf_cfg.export, nerf_cfg.render)
-        if cfg.mesh:
-            v, f, c = extract_mesh(field, nerf_cfg.export.mesh_resolution, nerf_cfg.export.mesh_density_level)
-            write_glb(tmp / "avatar.glb", v, f, c)
         # the one-page summary
         samples = json.loads((Path(args.prep) / "samples.json").read_text())
         root = Path(args.prep).parent.parent

@@ -1,0 +1,253 @@
+"""Text-guided try-on: continue distilling a finished avatar with an edit prompt, inside one outfit region.
+
+The region (upper body, lower body, shoes, hair: `pfavatar.body.outfit_regions`) is carried into
+canonical space by each point's nearest body vertex, within `region.max_distance` of the body,
+and baked into a boolean cell grid over the field's box (the occupancy grid's lookup). SDS renders
+a composite field: the trainable copy at sample points inside the region, the frozen original
+everywhere else, so the edit prompt's gradient reaches only the region. The trainable copy still
+shares its hash tables and MLPs across the region's border, so a preservation loss holds its
+outputs (pre-activation density and colour) to the original's at points outside the region,
+drawn around the body and in the whole box. The result is an ordinary avatar field.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+import torch
+from scipy.spatial import cKDTree
+from torch import nn
+
+from pfavatar.avatar.schedules import Schedulable, value_at
+from pfavatar.avatar.trainer import BoothAvatar, BoothAvatarConfig, PromptConfig, TrainConfig, WeightsConfig
+from pfavatar.body.outfit_regions import OutfitRegion, outfit_mask
+from pfavatar.config import SAFE_NAME
+from pfavatar.nerf.config import NerfConfig, OccupancyConfig
+from pfavatar.nerf.field import AvatarField
+from pfavatar.nerf.occupancy import OccupancyGrid
+from pfavatar.nerf.render import render
+
+
+
+@dataclass(frozen=True)
+class EditConfig:
+    """One edit: what to wear, and where."""
+
+    prompt: str = ""  # the edit's words, put into `prompt_template` as {edit}, e.g. "wearing a red leather jacket"
+    region: OutfitRegion = "upper_body"  # the outfit region the edit may change
+
+    def __post_init__(self):
+        if not self.prompt.strip():
+            raise ValueError("prompt must not be empty")
+
+
+@dataclass(frozen=True)
+class RegionConfig:
+    """How the outfit region is carried from the body surface into canonical space."""
+
+    max_distance: float = 0.12  # points farther than this from the body surface belong to no region (m): the edit's room to grow
+    grid_resolution: int = 128  # cells of the region lookup grid along the longest side of the field's box
+
+    def __post_init__(self):
+        if not 0.0 < self.max_distance <= 0.5:
+            raise ValueError(f"max_distance must be in (0, 0.5] m, got {self.max_distance}")
+        if not 8 <= self.grid_resolution <= 512:
+            raise ValueError(f"grid_resolution must be in [8, 512], got {self.grid_resolution}")
+
+
+@dataclass(frozen=True)
+class PreserveConfig:
+    """Points outside the region where the edited field is held to the original."""
+
+    num_points: int = 40000  # points drawn once per run
+    batch: int = 4096  # points per step
+    surface_jitter: float = 0.03  # std of the points' offsets from body-surface samples (m)
+    uniform_fraction: float = 0.2  # share of the points drawn uniformly in the field's box instead
+    seed: int = 0  # seed of the draw
+
+    def __post_init__(self):
+        if self.num_points < 1 or self.batch < 1:
+            raise ValueError("num_points and batch must be >= 1")
+        if self.surface_jitter < 0 or not 0.0 <= self.uniform_fraction <= 1.0:
+            raise ValueError("surface_jitter >= 0 and uniform_fraction in [0, 1] are required")
+
+
+@dataclass(frozen=True)
+class TryOnWeights:
+    """Loss weights, each schedulable over the edit's steps."""
+
+    sds: Schedulable = 1.0  # SDS with the edit prompt (inside the region)
+    geo: Schedulable = 1.0  # multiplies boothavatar.geo.weight (hands and face stay on their part meshes)
+    preserve: Schedulable = 10.0  # outside the region: squared difference to the original's density logit and colour
+
+
+@dataclass(frozen=True)
+class TryOnConfig:
+    """Try-on edits of a finished avatar; SDS, camera, geo and prompt negatives come from `boothavatar`."""
+
+    edits: dict[str, EditConfig] = field(default_factory=dict)  # edit name (the tryon/<subject>/<edit> folder) -> its prompt and region
+    prompt_template: str = "a photo of {token} {class_word} {edit}, {view} view, {part}"  # the SDS prompt; {edit} = the edit's prompt
+    train: TrainConfig = field(default_factory=lambda: TrainConfig(steps=600, lr=0.005))  # the edit's own schedule (resolution, steps, ...)
+    weights: TryOnWeights = field(default_factory=TryOnWeights)
+    region: RegionConfig = field(default_factory=RegionConfig)
+    preserve: PreserveConfig = field(default_factory=PreserveConfig)
+
+    def __post_init__(self):
+        for name in self.edits:
+            if not SAFE_NAME.match(name):
+                raise ValueError(f"edit name {name!r} is not a safe identifier (it names the tryon/<subject>/<edit> folder)")
+        if "{edit}" not in self.prompt_template:
+            raise ValueError(f"prompt_template must contain {{edit}}, got {self.prompt_template!r}")
+
+
+def edit_run_config(booth: BoothAvatarConfig, cfg: TryOnConfig, edit: EditConfig) -> BoothAvatarConfig:
+    """The BoothAvatar settings of an edit run: the avatar's SDS, cameras and L_geo; the edit's
+    schedule, weights and prompt; no album term (the album shows the outfit being replaced)."""
+    words = edit.prompt.replace("{", "{{").replace("}", "}}")
+    template = cfg.prompt_template.replace("{edit}", words)
+    return BoothAvatarConfig(
+        train=cfg.train, sds=booth.sds, geo=booth.geo, album=booth.album, camera=booth.camera,
+        weights=WeightsConfig(sds=cfg.weights.sds, geo=cfg.weights.geo, album=0.0),
+        prompt=PromptConfig(template=template, negative=booth.prompt.negative), personalized=booth.personalized,
+    )
+
+
+def region_grid(body, region: str, field: AvatarField, cfg: RegionConfig) -> OccupancyGrid:
+    """Boolean cells over the field's box: in the region when the cell centre's nearest body
+    vertex is in it and lies within `max_distance`."""
+    grid = OccupancyGrid(OccupancyConfig(resolution=cfg.grid_resolution, dilation=0), field=field)
+    shape = grid.shape
+    axes = [(torch.arange(n) + 0.5) for n in shape]
+    ijk = torch.stack(torch.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+    centres = grid.bbox_min + ijk * grid.cell_size
+    dist, nearest = cKDTree(body.vertices.numpy()).query(centres.numpy(), distance_upper_bound=cfg.max_distance)
+    found = np.isfinite(dist)
+    inside = np.zeros(len(centres), dtype=bool)
+    inside[found] = outfit_mask(body, region).numpy()[nearest[found]]
+    grid.occupied = torch.as_tensor(inside).reshape(shape)
+    return grid
+
+
+def _scatter(inside: torch.Tensor, a: tuple[torch.Tensor, ...], b: tuple[torch.Tensor, ...]) -> tuple[torch.Tensor, ...]:
+    """Merge per-point outputs: `a` at the points where `inside`, `b` at the others."""
+    out = []
+    for va, vb in zip(a, b):
+        merged = va.new_zeros((len(inside), *va.shape[1:]))
+        merged[inside] = va
+        merged[~inside] = vb.to(va.dtype)
+        out.append(merged)
+    return tuple(out)
+
+
+class RegionEditField(nn.Module):
+    """The trainable field inside the region, the frozen original outside it (the renderer's field protocol)."""
+
+    def __init__(self, field: AvatarField, original: AvatarField, region: OccupancyGrid):
+        super().__init__()
+        self.field, self.original, self.region = field, original, region
+        self.bbox_min, self.bbox_max = field.bbox_min, field.bbox_max
+
+    def _query(self, x: torch.Tensor, fn: Callable) -> tuple[torch.Tensor, ...]:
+        inside = self.region.occupied_at(x)
+        edited = fn(self.field, x[inside])
+        with torch.no_grad():
+            kept = fn(self.original, x[~inside])
+        return _scatter(inside, edited, kept)
+
+    def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        return self._query(x, lambda f, p: f(p))
+
+    def density(self, x: torch.Tensor) -> torch.Tensor:
+        return self._query(x, lambda f, p: (f.density(p),))[0]
+
+
+class RegionIndicator(nn.Module):
+    """A field's density with colour 1 inside the region and 0 outside: renders the region's projection."""
+
+    def __init__(self, field: AvatarField, region: OccupancyGrid):
+        super().__init__()
+        self.field, self.region = field, region
+        self.bbox_min, self.bbox_max = field.bbox_min, field.bbox_max
+
+    def density(self, x: torch.Tensor) -> torch.Tensor:
+        return self.field.density(x)
+
+    def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        return self.field.density(x), self.region.occupied_at(x).float()[:, None].expand(-1, 3)
+
+
+def preservation_points(body, field: AvatarField, region: OccupancyGrid, cfg: PreserveConfig) -> torch.Tensor:
+    """Points outside the region: body-surface samples jittered by `surface_jitter`, plus a
+    `uniform_fraction` drawn in the whole box (the original's empty space stays empty)."""
+    import trimesh
+
+    rng = np.random.default_rng(cfg.seed)
+    n_uniform = int(round(cfg.uniform_fraction * cfg.num_points))
+    mesh = trimesh.Trimesh(body.vertices.numpy().astype(np.float64), body.faces.numpy(), process=False)
+    surface, _ = trimesh.sample.sample_surface(mesh, 2 * (cfg.num_points - n_uniform), seed=cfg.seed)
+    near = surface + rng.normal(0.0, cfg.surface_jitter, surface.shape)
+    lo, hi = field.bbox_min.numpy(), field.bbox_max.numpy()
+    uniform = lo + rng.random((2 * n_uniform, 3)) * (hi - lo)
+    picked = []
+    for pts, n in ((near, cfg.num_points - n_uniform), (uniform, n_uniform)):
+        pts = torch.as_tensor(pts, dtype=torch.float32)
+        picked.append(pts[~region.occupied_at(pts)][:n])
+    return torch.cat(picked)
+
+
+def preservation_loss(edited: AvatarField, original: AvatarField, points: torch.Tensor) -> torch.Tensor:
+    """Mean squared difference of density logits (the shared mesh prior cancels) plus of colours."""
+    with torch.no_grad():
+        logit0, rgb0 = original.density_residual(points), original(points)[1]
+    return (edited.density_residual(points) - logit0).square().mean() + (edited(points)[1] - rgb0).square().mean()
+
+
+class TryOn(BoothAvatar):
+    """BoothAvatar's loop on a copy of a finished avatar, restricted to one region, plus the preservation term."""
+
+    def __init__(self, cfg: TryOnConfig, edit: EditConfig, booth: BoothAvatarConfig, nerf_cfg: NerfConfig, body,
+                 start: tuple[AvatarField, OccupancyGrid], guidance=None, class_word: str = "person", token: str = "sks",
+                 predictor_factory: Callable | None = None):
+        field_, occupancy = start
+        self.original = copy.deepcopy(field_).requires_grad_(False)
+        super().__init__(edit_run_config(booth, cfg, edit), nerf_cfg, body, guidance=guidance, class_word=class_word,
+                         token=token, predictor_factory=predictor_factory, start=(field_, occupancy))
+        self.tryon, self.edit = cfg, edit
+        self.region = region_grid(body, edit.region, field_, cfg.region)
+        self.sds_field = RegionEditField(self.field, self.original, self.region)
+        self.preserve_points = preservation_points(body, field_, self.region, cfg.preserve)
+
+    def losses(self, step: int, total: int) -> tuple[torch.Tensor, dict]:
+        loss, row = super().losses(step, total)
+        w = value_at(self.tryon.weights.preserve, step, total)
+        if w > 0:
+            idx = torch.randint(0, len(self.preserve_points), (min(self.tryon.preserve.batch, len(self.preserve_points)),),
+                                generator=self.gen)
+            term = preservation_loss(self.field, self.original, self.preserve_points[idx])
+            loss = loss + w * term
+            row["preserve"] = float(term.detach())
+        return loss, row
+
+
+@torch.no_grad()
+def region_projection(field: AvatarField, occupancy: OccupancyGrid, region: OccupancyGrid, camera, nerf_cfg: NerfConfig) -> np.ndarray:
+    """(H, W) share of each pixel's opacity that comes from inside the region."""
+    out = render(RegionIndicator(field, region), occupancy, camera, bg_color=torch.zeros(3), cfg=nerf_cfg.render)
+    return out["rgb"][..., 0].clamp(0, 1).numpy()
+
+
+def region_change(original: list[np.ndarray], edited: list[np.ndarray], masks: list[np.ndarray]) -> dict:
+    """Mean absolute RGB difference inside and outside the region's projection (mask > 0.5), over all views."""
+    diff = np.concatenate([np.abs(e - o).mean(axis=-1).ravel() for o, e in zip(original, edited)])
+    inside = np.concatenate([m.ravel() > 0.5 for m in masks])
+    outside = diff[~inside]
+    return {
+        "inside_mean_abs": float(diff[inside].mean()) if inside.any() else float("nan"),
+        "outside_mean_abs": float(outside.mean()) if len(outside) else float("nan"),
+        "outside_p99_abs": float(np.percentile(outside, 99)) if len(outside) else float("nan"),
+        "region_pixels": int(inside.sum()),
+        "pixels": int(len(diff)),
+    }
