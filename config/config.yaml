@@ -58,6 +58,10 @@ profiles:
       album: {rays_per_step: 512, fit: {global_iters: 40, pose_iters: 100, refine_iters: 80}}
       geo: {num_points: 8000, batch: 1024}
     controlbooth: {max_steps: 100, resolution: 64, learning_rate: 1.0e-3, text_encoder_lr: 1.0e-3, sample_steps: 10, checkpoint_every: 50}
+    tryon:
+      train: {steps: 60, resolution: {kind: step, points: [[0.0, 32], [0.5, 64]]}, unet_resolution: 64, checkpoint_every: 30, log_every: 10}
+      weights: {sds: 0.002}
+      preserve: {num_points: 20000, batch: 2048}
 
 # ---- stage 1 preprocessing ----
 ingest:
@@ -342,3 +346,32 @@ render:                     # the finished avatar -> avatar/<subject>/ (turntabl
   evaluate: true            # evaluation.json against a synthetic album's GT views
   evaluate_body_init: true  # also score the body-only initialisation, for comparison
   metrics: []               # extra learned metrics (lpips, clip_i, dino): need local weights, register them in pfavatar.evaluate.metrics
+
+tryon:                      # text-guided try-on -> tryon/<subject>/<edit>/ (like avatar/<subject>/): continue distilling boothavatar/<subject> with an edit prompt inside one outfit region; SDS, cameras, L_geo and the negative prompt come from boothavatar
+  edits:                    # edit name (the folder) -> prompt ({edit} in prompt_template) and region: upper_body | lower_body | shoes | hair
+    red_jacket: {prompt: "wearing a red leather jacket", region: upper_body}
+    jeans: {prompt: "wearing blue denim jeans", region: lower_body}
+    sneakers: {prompt: "wearing white sneakers", region: shoes}
+    blonde: {prompt: "with long blonde hair", region: hair}
+  prompt_template: "a photo of {token} {class_word} {edit}, {view} view, {part}"  # the SDS prompt; {view} {part} as in boothavatar.prompt
+  train:                    # the edit's schedule (keys of boothavatar.train; validation renders are not made: see views/ and summary.png)
+    steps: 600              # optimizer steps
+    seed: 0                 # seed of every random draw
+    lr: 0.005               # Adam learning rate (schedulable): lower than from scratch, the avatar is already converged
+    resolution: {kind: step, points: [[0.0, 128], [0.5, 256], [0.75, 512]]}  # NeRF render side (px), schedulable
+    unet_resolution: 512    # renders are upsampled to this side for the VAE/UNet (tiny backend: 64)
+    checkpoint_every: 200   # steps between resumable checkpoints (0 = only at the end)
+    log_every: 25           # steps between log lines
+  weights:                  # loss weights, each schedulable
+    sds: 1.0                # SDS with the edit prompt, on the region only
+    geo: 1.0                # multiplies boothavatar.geo.weight (hands and face stay on their part meshes)
+    preserve: 10.0          # outside the region: squared difference to the original's density logit and colour
+  region:
+    max_distance: 0.12      # canonical points farther than this from the body surface belong to no region (m): the edit's room to grow
+    grid_resolution: 128    # cells of the region lookup grid along the longest side of the field's box
+  preserve:                 # points where the preservation term holds the edited field to the original (all outside the region)
+    num_points: 40000       # drawn once per run
+    batch: 4096             # per step
+    surface_jitter: 0.03    # std of their offsets from body-surface samples (m)
+    uniform_fraction: 0.2   # share drawn uniformly in the field's box instead (empty space stays empty)
+    seed: 0                 # seed of the draw

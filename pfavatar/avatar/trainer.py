@@ -27,6 +27,7 @@ from pfavatar.avatar.sds import NoisePredictor, SDSConfig, sds_loss, timestep_ra
 from pfavatar.avatar.state import has_state, load_state, save_state
 from pfavatar.body.camera import Camera
 from pfavatar.body.sampler import CameraSampler, CameraSamplerConfig
+from pfavatar.config import from_dict
 from pfavatar.nerf.config import NerfConfig
 from pfavatar.nerf.field import AvatarField
 from pfavatar.nerf.fit import make_optimizer
@@ -83,6 +84,18 @@ class BoothAvatarConfig:
     camera: CameraSamplerConfig = field(default_factory=CameraSamplerConfig)
     prompt: PromptConfig = field(default_factory=PromptConfig)
     personalized: bool = True  # load ControlBooth's weights (false: the base model, for comparison)
+
+
+def load_guidance(cfg: BoothAvatarConfig, backend: dict, controlbooth: str | Path, root: Path | None = None):
+    """The SDS guidance of a run (ControlBooth's personalized model unless `personalized` is
+    false), or None when the run's SDS weight is 0 (no diffusion model is loaded)."""
+    if cfg.weights.sds == 0.0:
+        return None
+    from pfavatar.diffusion.backends import DiffusionConfig
+    from pfavatar.diffusion.guidance import GuidanceModel
+
+    return GuidanceModel.load(from_dict(DiffusionConfig, backend, prefix="diffusion"), controlbooth if cfg.personalized else None,
+                              pose_conditioning=cfg.sds.skeleton, root=root)
 
 
 def init_field(nerf_cfg: NerfConfig, body) -> AvatarField:
@@ -264,13 +277,13 @@ class BoothAvatar:
 
 @torch.no_grad()
 def render_cameras(field, occupancy, cameras: list[Camera], nerf_cfg: NerfConfig, bg=(1.0, 1.0, 1.0)) -> list[dict]:
-    """Straight (not premultiplied) RGB and alpha per camera, as numpy."""
+    """Straight (not premultiplied) RGB, alpha and depth (of the visible surface, along the ray) per camera, as numpy."""
     views = []
     for cam in cameras:
         out = render(field, occupancy, cam, bg_color=torch.zeros(3), cfg=nerf_cfg.render)
         a = out["opacity"].clamp(0, 1)
         rgb = (out["rgb"] / a[..., None].clamp(min=1e-4)).clamp(0, 1)
-        views.append({"rgb": rgb.numpy(), "alpha": a.numpy(),
+        views.append({"rgb": rgb.numpy(), "alpha": a.numpy(), "depth": (out["depth"] / a.clamp(min=1e-4)).numpy(),
                       "composite": (out["rgb"] + (1 - a[..., None]) * torch.tensor(bg)).clamp(0, 1).numpy()})
     return views
 

@@ -2,7 +2,8 @@
 
 The region (upper body, lower body, shoes, hair: `pfavatar.body.outfit_regions`) is carried into
 canonical space by each point's nearest body vertex, within `region.max_distance` of the body,
-and baked into a boolean cell grid over the field's box (the occupancy grid's lookup). SDS renders
+and baked into a boolean cell grid over the field's box (the occupancy grid's lookup). A view's
+pixels are in the region's projection when their visible surface is. SDS renders
 a composite field: the trainable copy at sample points inside the region, the frozen original
 everywhere else, so the edit prompt's gradient reaches only the region. The trainable copy still
 shares its hash tables and MLPs across the region's border, so a preservation loss holds its
@@ -28,7 +29,6 @@ from pfavatar.config import SAFE_NAME
 from pfavatar.nerf.config import NerfConfig, OccupancyConfig
 from pfavatar.nerf.field import AvatarField
 from pfavatar.nerf.occupancy import OccupancyGrid
-from pfavatar.nerf.render import render
 
 
 
@@ -164,21 +164,6 @@ class RegionEditField(nn.Module):
         return self._query(x, lambda f, p: (f.density(p),))[0]
 
 
-class RegionIndicator(nn.Module):
-    """A field's density with colour 1 inside the region and 0 outside: renders the region's projection."""
-
-    def __init__(self, field: AvatarField, region: OccupancyGrid):
-        super().__init__()
-        self.field, self.region = field, region
-        self.bbox_min, self.bbox_max = field.bbox_min, field.bbox_max
-
-    def density(self, x: torch.Tensor) -> torch.Tensor:
-        return self.field.density(x)
-
-    def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        return self.field.density(x), self.region.occupied_at(x).float()[:, None].expand(-1, 3)
-
-
 def preservation_points(body, field: AvatarField, region: OccupancyGrid, cfg: PreserveConfig) -> torch.Tensor:
     """Points outside the region: body-surface samples jittered by `surface_jitter`, plus a
     `uniform_fraction` drawn in the whole box (the original's empty space stays empty)."""
@@ -232,17 +217,18 @@ class TryOn(BoothAvatar):
         return loss, row
 
 
-@torch.no_grad()
-def region_projection(field: AvatarField, occupancy: OccupancyGrid, region: OccupancyGrid, camera, nerf_cfg: NerfConfig) -> np.ndarray:
-    """(H, W) share of each pixel's opacity that comes from inside the region."""
-    out = render(RegionIndicator(field, region), occupancy, camera, bg_color=torch.zeros(3), cfg=nerf_cfg.render)
-    return out["rgb"][..., 0].clamp(0, 1).numpy()
+def region_projection(view: dict, camera, region: OccupancyGrid) -> np.ndarray:
+    """(H, W) bool: the pixels of a `render_cameras` view whose visible surface (at the expected
+    depth along the ray) lies in the region."""
+    origins, dirs = camera.rays()
+    points = origins + dirs * torch.from_numpy(view["depth"])[..., None]
+    return (region.occupied_at(points) & torch.from_numpy(view["alpha"] > 0.5)).numpy()
 
 
 def region_change(original: list[np.ndarray], edited: list[np.ndarray], masks: list[np.ndarray]) -> dict:
-    """Mean absolute RGB difference inside and outside the region's projection (mask > 0.5), over all views."""
+    """Mean absolute RGB difference inside and outside the region's projection (bool masks), over all views."""
     diff = np.concatenate([np.abs(e - o).mean(axis=-1).ravel() for o, e in zip(original, edited)])
-    inside = np.concatenate([m.ravel() > 0.5 for m in masks])
+    inside = np.concatenate([m.ravel() for m in masks])
     outside = diff[~inside]
     return {
         "inside_mean_abs": float(diff[inside].mean()) if inside.any() else float("nan"),

@@ -14,7 +14,7 @@ import cv2
 import numpy as np
 
 from pfavatar.avatar.album import AlbumTerm
-from pfavatar.avatar.trainer import BoothAvatar, BoothAvatarConfig, loss_curves_png, render_cameras
+from pfavatar.avatar.trainer import BoothAvatar, BoothAvatarConfig, load_guidance, loss_curves_png, render_cameras
 from pfavatar.body.camera import Camera
 from pfavatar.body.config import BodyConfig, body_model
 from pfavatar.body.fit import AlbumFit
@@ -62,14 +62,7 @@ def main(argv=None):
         album = AlbumTerm.build(Path(args.samples), Path(args.data_root), fit, cfg.album)
         common.log.info("album term: %d of %d photos usable, %d person pixels, %.1f MB", len(album.entries),
                         len(album.report), len(album), album.nbytes() / 1e6)
-    guidance = None
-    if cfg.weights.sds != 0.0:
-        from pfavatar.diffusion.backends import DiffusionConfig
-        from pfavatar.diffusion.guidance import GuidanceModel
-
-        backend = from_dict(DiffusionConfig, json.loads(args.backend), prefix="diffusion")
-        guidance = GuidanceModel.load(backend, args.controlbooth if cfg.personalized else None,
-                                      pose_conditioning=cfg.sds.skeleton, root=Path(args.root) if args.root else None)
+    guidance = load_guidance(cfg, json.loads(args.backend), args.controlbooth, Path(args.root) if args.root else None)
     trainer = BoothAvatar(cfg, nerf_cfg, body, guidance=guidance, album=album, class_word=meta["class_word"], token=meta["token"])
     val_dir = Path(args.work) / "validation"
     cams = validation_cameras(body, cfg.train.validation_size)

@@ -57,17 +57,16 @@ def test_edit_changes_the_region_and_preserves_the_rest(body, small_nerf, tmp_pa
 
     top = float(body.vertices[:, 1].max())
     cams = [Camera.orbit(az, 0.0, 3.0, 40, 48, 48, target=(0, 0.5 * top, 0)) for az in (0, 90, 180, 270)]
-    before = [v["composite"] for v in render_cameras(field, occupancy, cams, small_nerf)]
+    before = render_cameras(field, occupancy, cams, small_nerf)
     trainer = TryOn(cfg, EditConfig(prompt="wearing a magenta top", region="upper_body"), booth, small_nerf, body,
                     start=(field, occupancy), predictor_factory=factory)
     trainer.alphas_cumprod = abar
     assert "wearing a magenta top" in trainer.prompt_for("front", "body")
     trainer.train(work=tmp_path)
-    after = [v["composite"] for v in render_cameras(trainer.field, trainer.occupancy, cams, small_nerf)]
-    masks = [np.maximum(region_projection(trainer.field, trainer.occupancy, trainer.region, c, small_nerf),
-                        region_projection(trainer.original, occupancy, trainer.region, c, small_nerf))
-             for c in cams]
-    change = region_change(before, after, masks)
+    after = render_cameras(trainer.field, trainer.occupancy, cams, small_nerf)
+    masks = [region_projection(b, c, trainer.region) | region_projection(a, c, trainer.region)
+             for b, a, c in zip(before, after, cams)]
+    change = region_change([v["composite"] for v in before], [v["composite"] for v in after], masks)
     print(change)
     assert change["region_pixels"] > 100
     assert change["inside_mean_abs"] > 0.1
