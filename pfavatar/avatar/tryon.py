@@ -22,7 +22,7 @@ import torch
 from scipy.spatial import cKDTree
 from torch import nn
 
-from pfavatar.avatar.schedules import Schedulable, value_at
+from pfavatar.avatar.schedules import Schedulable, ScheduleConfig, value_at
 from pfavatar.avatar.trainer import BoothAvatar, BoothAvatarConfig, PromptConfig, TrainConfig, WeightsConfig
 from pfavatar.body.outfit_regions import OutfitRegion, outfit_mask
 from pfavatar.config import SAFE_NAME
@@ -84,13 +84,23 @@ class TryOnWeights:
     preserve: Schedulable = 10.0  # outside the region: squared difference to the original's density logit and colour
 
 
+DEFAULT_EDITS = {
+    "red_jacket": EditConfig("wearing a red leather jacket", "upper_body"),
+    "jeans": EditConfig("wearing blue denim jeans", "lower_body"),
+    "sneakers": EditConfig("wearing white sneakers", "shoes"),
+    "blonde": EditConfig("with long blonde hair", "hair"),
+}
+
+
 @dataclass(frozen=True)
 class TryOnConfig:
     """Try-on edits of a finished avatar; SDS, camera, geo and prompt negatives come from `boothavatar`."""
 
-    edits: dict[str, EditConfig] = field(default_factory=dict)  # edit name (the tryon/<subject>/<edit> folder) -> its prompt and region
+    edits: dict[str, EditConfig] = field(default_factory=lambda: dict(DEFAULT_EDITS))  # edit name (the tryon/<subject>/<edit> folder) -> its prompt and region
     prompt_template: str = "a photo of {token} {class_word} {edit}, {view} view, {part}"  # the SDS prompt; {edit} = the edit's prompt
-    train: TrainConfig = field(default_factory=lambda: TrainConfig(steps=600, lr=0.005))  # the edit's own schedule (resolution, steps, ...)
+    train: TrainConfig = field(default_factory=lambda: TrainConfig(
+        steps=600, lr=0.005, resolution=ScheduleConfig("step", ((0.0, 128.0), (0.5, 256.0), (0.75, 512.0))),
+        checkpoint_every=200))  # the edit's own schedule: lower rate than from scratch (the avatar is converged)
     weights: TryOnWeights = field(default_factory=TryOnWeights)
     region: RegionConfig = field(default_factory=RegionConfig)
     preserve: PreserveConfig = field(default_factory=PreserveConfig)
