@@ -246,3 +246,24 @@ def bench_subjects(wildcards):
     if wildcards.bench_set not in sets:
         raise WorkflowError(f"bench/{wildcards.bench_set}: no such set under bench.sets; known: {sorted(sets)}")
     return sets[wildcards.bench_set]
+
+
+# ---- try-on edits ----
+
+def _tryon_section(wildcards):
+    """The `tryon` section with only this edit: adding or changing another edit reruns nothing."""
+    section = resolved("tryon", wildcards.subject)
+    edits = section.get("edits") or {}
+    if wildcards.edit not in edits:
+        raise WorkflowError(f"tryon.edits: no edit {wildcards.edit!r} (known: {', '.join(sorted(edits)) or 'none'})")
+    return {**section, "edits": {wildcards.edit: edits[wildcards.edit]}}
+
+
+def tryon_json(wildcards, output):
+    return StageJSON(json.dumps(_tryon_section(wildcards), sort_keys=True))
+
+
+def tryon_digest(wildcards):
+    """Tracked: this edit's settings and those of the stages the edit reads."""
+    others = digests("boothavatar", "nerf", "body", "diffusion", "render")(wildcards)
+    return f"tryon:{settings.digest(_tryon_section(wildcards))} {others}"
