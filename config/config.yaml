@@ -341,4 +341,3 @@ render:                     # the finished avatar -> avatar/<subject>/ (turntabl
   mesh: true                # write avatar.glb
   evaluate: true            # evaluation.json against a synthetic album's GT views
   evaluate_body_init: true  # also score the body-only initialisation, for comparison
-  metrics: []               # extra learned metrics (lpips, clip_i, dino): need local weights, register them in pfavatar.evaluate.metrics

@@ -2,7 +2,8 @@
 
 `config/config.yaml` holds a top-level section per stage (the defaults), `profiles` (named
 bundles of stage overrides, e.g. the small fast "demo" profile), `subjects` (album path,
-class word, attributes, profile, per-stage overrides) and `bench` (benchmark sets of subjects).
+class word, attributes, profile, per-stage overrides), `bench` (benchmark sets of subjects)
+and `variants` (named ablation overlays, applied last: defaults <- profile <- subject <- variant).
 """
 
 from __future__ import annotations
@@ -15,7 +16,10 @@ from pfavatar.config import SAFE_NAME, check_subject_name, deep_merge, from_dict
 from pfavatar.errors import ConfigError
 from pfavatar.stages import STAGES, stage_class
 
-RESERVED = {"subjects", "profiles", "paths", "bench"}
+RESERVED = {"subjects", "profiles", "paths", "bench", "variants"}
+# Stages a variant may change: everything downstream of preprocessing (a variant shares its
+# subject's prep/, body fit inputs and synthetic album).
+VARIANT_STAGES = ("diffusion", "priors", "controlbooth", "nerf", "boothavatar", "render", "evaluate")
 
 
 @dataclass(frozen=True)
@@ -78,8 +82,35 @@ def album_path(config: dict, subject: str, root: Path) -> Path:
     return (root / raw).resolve()
 
 
-def stage_dict(config: dict, stage: str, subject: str | None = None) -> dict:
-    """The merged raw dict for a stage (defaults <- profile <- subject overrides)."""
+def variant_overlay(config: dict, variant: str, subject: str | None = None) -> dict:
+    """{stage: overrides} of a named variant for a subject: its stage sections, then those under
+    its `profiles.<the subject's profile>` (a setting that depends on the profile's scale)."""
+    variants = config.get("variants") or {}
+    if variant not in variants:
+        raise ConfigError(f"variants: unknown variant {variant!r}; known: {sorted(variants)}")
+    raw = dict(variants[variant] or {})
+    by_profile = raw.pop("profiles", None) or {}
+    for name, section in (("", raw), *((f"profiles.{p}.", v or {}) for p, v in by_profile.items())):
+        for stage in section:
+            if stage not in VARIANT_STAGES:
+                raise ConfigError(f"variants.{variant}.{name}{stage}: a variant may change only {', '.join(VARIANT_STAGES)}")
+    for profile in by_profile:
+        if profile not in (config.get("profiles") or {}):
+            raise ConfigError(f"variants.{variant}.profiles.{profile}: unknown profile")
+    profile = subject_config(config, subject).profile if subject is not None else ""
+    return deep_merge(raw, by_profile.get(profile)) if profile in by_profile else raw
+
+
+def variant_names(config: dict) -> tuple[str, ...]:
+    names = tuple(config.get("variants") or {})
+    for name in names:
+        if not SAFE_NAME.match(name):
+            raise ConfigError(f"variants: name {name!r} is not a safe identifier (it names the variants/<variant> folder)")
+    return names
+
+
+def stage_dict(config: dict, stage: str, subject: str | None = None, variant: str | None = None) -> dict:
+    """The merged raw dict for a stage (defaults <- profile <- subject overrides <- variant)."""
     if stage not in STAGES:
         raise ConfigError(f"unknown stage {stage!r}")
     merged = dict(config.get(stage) or {})
@@ -92,12 +123,14 @@ def stage_dict(config: dict, stage: str, subject: str | None = None) -> dict:
                     raise ConfigError(f"profiles.{sub.profile}.{key}: unknown stage")
             merged = deep_merge(merged, profile.get(stage))
         merged = deep_merge(merged, sub.overrides.get(stage))
+    if variant is not None:
+        merged = deep_merge(merged, variant_overlay(config, variant, subject).get(stage))
     return merged
 
 
-def stage_config(config: dict, stage: str, subject: str | None = None):
-    """The typed, validated config of `stage` for `subject`."""
-    return from_dict(stage_class(stage), stage_dict(config, stage, subject), prefix=stage)
+def stage_config(config: dict, stage: str, subject: str | None = None, variant: str | None = None):
+    """The typed, validated config of `stage` for `subject` (under a named variant)."""
+    return from_dict(stage_class(stage), stage_dict(config, stage, subject, variant), prefix=stage)
 
 
 def validate(config: dict) -> None:
@@ -109,6 +142,10 @@ def validate(config: dict) -> None:
     bench_config(config)
     for stage in STAGES:
         stage_config(config, stage)
+    variants = variant_names(config)
     for subject in config.get("subjects") or {}:
         for stage in STAGES:
             stage_config(config, stage, subject)
+        for variant in variants:
+            for stage in VARIANT_STAGES:
+                stage_config(config, stage, subject, variant)

@@ -23,6 +23,7 @@ STAGES: dict[str, str] = {
     "nerf": "pfavatar.nerf.config:NerfConfig",
     "boothavatar": "pfavatar.avatar.trainer:BoothAvatarConfig",
     "render": "pfavatar.avatar.outputs:RenderOutputsConfig",
+    "evaluate": "pfavatar.evaluate.models:EvaluateConfig",
 }
 
 

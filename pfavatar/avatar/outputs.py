@@ -28,7 +28,6 @@ class RenderOutputsConfig:
     mesh: bool = True  # write avatar.glb (marching cubes with vertex colours)
     evaluate: bool = True  # evaluation.json against the album's GT views (synthetic albums)
     evaluate_body_init: bool = True  # also score the body-only initialisation (the untrained field), for comparison
-    metrics: tuple[str, ...] = ()  # extra learned metrics (lpips, clip_i, dino: need local weights, see pfavatar.evaluate)
 
 
 def read_rgb(path: Path) -> np.ndarray:

@@ -64,7 +64,7 @@ def main(argv=None):
         write_json(tmp / "views" / "cameras.json", {f"{y:03d}": c.to_json() for y, c in zip((0, 90, 180, 270), cams)})
         if gt_folder is not None:
             gts = load_gt(gt_folder, cfg.view_size)
-            evaluation = {"avatar": evaluate_views([(v["rgb"], v["alpha"]) for v in views], gts, cfg.metrics)}
+            evaluation = {"avatar": evaluate_views([(v["rgb"], v["alpha"]) for v in views], gts)}
             if cfg.evaluate_body_init:  # the untextured starting bodies: the fitted one and the configured one
                 for key, b in (("body_init", body), ("configured_body_init", build_body(body_cfg))):
                     init = init_field(nerf_cfg, b)
@@ -72,7 +72,7 @@ def main(argv=None):
                     init_occ.update(init)
                     with torch.no_grad():
                         iv = render_cameras(init, init_occ, cams, nerf_cfg)
-                    evaluation[key] = evaluate_views([(v["rgb"], v["alpha"]) for v in iv], gts, cfg.metrics)
+                    evaluation[key] = evaluate_views([(v["rgb"], v["alpha"]) for v in iv], gts)
             evaluation["gt"] = str(gt_folder)
             write_json(tmp / "evaluation.json", evaluation)
             common.log.info("evaluation: %s", {k: v["mean"] for k, v in evaluation.items() if isinstance(v, dict)})

@@ -1,8 +1,7 @@
 import numpy as np
 import pytest
 
-from pfavatar.errors import ConfigError
-from pfavatar.evaluate.metrics import evaluate_views, mask_iou, psnr, register_metric, ssim
+from pfavatar.evaluate.metrics import evaluate_views, mask_iou, psnr, ssim
 
 
 def test_psnr_known_value():
@@ -25,12 +24,17 @@ def test_mask_iou():
     assert mask_iou(a, b) == pytest.approx(4 / 12)
 
 
-def test_evaluate_views_and_pluggable_metric():
+def test_evaluate_views_protocols():
     rgb = np.full((16, 16, 3), 0.5, np.float32)
     alpha = np.ones((16, 16), np.float32)
     out = evaluate_views([(rgb, alpha)], [(rgb, alpha)])
-    assert out["mean"]["ssim"] == pytest.approx(1.0)
-    with pytest.raises(ConfigError, match="lpips"):
-        evaluate_views([(rgb, alpha)], [(rgb, alpha)], extra=("lpips",))
-    register_metric("l1", lambda p, g: float(np.abs(p - g).mean()))
-    assert evaluate_views([(rgb, alpha)], [(rgb * 0, alpha)], extra=("l1",))["mean"]["l1"] == pytest.approx(0.5)
+    assert out["mean"]["psnr"] == float("inf") and out["mean"]["mask_iou"] == 1.0
+    assert out["mean"]["lpips"] is None and out["puzzle"]["lpips"] is None  # no network given
+    half = alpha.copy(); half[:, 8:] = 0  # the GT person: the left half
+    halo = half.copy(); halo[:, 8:10] = 1  # the render: the same plus a 2 px halo
+    out = evaluate_views([(rgb * halo[..., None], halo)], [(rgb, half)])
+    assert out["mean"]["mask_iou"] == pytest.approx(0.8)
+    assert out["mean"]["psnr_masked"] == float("inf")  # right inside the GT person
+    assert out["mean"]["psnr_union"] < out["mean"]["psnr"]  # the halo weighs more inside the union
+    assert out["mean"]["ssim_union"] < out["mean"]["ssim"] < 1.0
+    assert out["puzzle"]["psnr"] == float("inf")  # masked by the GT alpha: the halo is cut away
