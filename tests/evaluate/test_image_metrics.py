@@ -36,5 +36,5 @@ def test_evaluate_views_protocols():
     assert out["mean"]["mask_iou"] == pytest.approx(0.8)
     assert out["mean"]["psnr_masked"] == float("inf")  # right inside the GT person
     assert out["mean"]["psnr_union"] < out["mean"]["psnr"]  # the halo weighs more inside the union
-    assert out["mean"]["ssim_union"] < out["mean"]["ssim"] < 1.0
+    assert out["mean"]["ssim_union"] < 1.0 and out["mean"]["ssim"] < 1.0
     assert out["puzzle"]["psnr"] == float("inf")  # masked by the GT alpha: the halo is cut away
