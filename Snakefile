@@ -4,6 +4,8 @@
 #   controlbooth/<subject>  the personalized diffusion model (stage 1)
 #   avatar/<subject>        the finished avatar (stage 2 and renders)
 #   bench/<set>             one table of a benchmark set (config bench.sets): scores, fit accuracy, stage times
+#   variants/<variant>/<subject>.json  one ablation variant (config variants:) of a subject, evaluated
+#   tables/<set>            the paper's Tables 1-4 over a set (bench.sets or a subject name): every variant
 # Run from the repository root: snakemake --cores 2 avatar/demo
 
 configfile: "config/config.yaml"
@@ -18,3 +20,5 @@ include: "workflow/rules/controlbooth.smk"
 include: "workflow/rules/nerf.smk"
 include: "workflow/rules/avatar.smk"
 include: "workflow/rules/bench.smk"
+include: "workflow/rules/evaluate.smk"
+include: "workflow/rules/variants.smk"

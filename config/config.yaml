@@ -44,6 +44,19 @@ bench:                            # benchmark sets: snakemake --cores 2 bench/<s
   sets:                           # set name -> its subjects (each under subjects:); one table row per subject, plus their mean
     synth5: [synth5_a, synth5_b, synth5_c, synth5_d, synth5_e]
 
+variants:                         # ablation overlays of stage settings, applied last (subject settings <- variant); only
+                                  # diffusion, priors, controlbooth, nerf, boothavatar, render, evaluate may change. A stage whose
+                                  # settings and upstream settings a variant leaves alone is shared with the default run.
+  full: {}                          # the method as configured (= the default outputs)
+  no_head_data: {controlbooth: {use_head_data: false}}     # ControlBooth without the head crops
+  dreambooth: {controlbooth: {pose_conditioning: false}}   # vanilla DreamBooth: no ControlNet, class-prompt priors
+  vanilla_sds: {boothavatar: {sds: {skeleton: false}}}     # SDS without skeleton conditioning (not 3D-SDS)
+  no_geo: {boothavatar: {geo: {enabled: false}}}           # without L_geo
+  single_resolution:                # one fixed render resolution (the schedule's last), no multi-resolution schedule
+    boothavatar: {train: {resolution: 512}}
+    profiles: {demo: {boothavatar: {train: {resolution: 64}}}}  # per-profile settings of a variant (the demo's last is 64)
+  no_album: {boothavatar: {album: {enabled: false}}}       # without the album photometric term (beyond the paper)
+
 profiles:
   demo:                             # small, fast settings: the whole demo runs in minutes on a laptop CPU
     synth: {n_photos: 12, gender: 1.0}
@@ -334,6 +347,19 @@ boothavatar:                # stage 2: distil the canonical NeRF avatar -> booth
   prompt:
     template: "a photo of {token} {class_word}, {view} view, {part}"  # view-dependent SDS prompt ({token} {class_word} from prep; {view} front/side/back/overhead; {part} full body / close-up ...)
     negative: ""            # the unconditional prompt of classifier-free guidance
+
+evaluate:                   # identity and image metrics -> evaluate/samples/<subject>/ (stage 1) and evaluate/avatar/<subject>/ (stage 2)
+  clip_path: ""             # CLIP ViT-B/32: local transformers folder or hub id (openai/clip-vit-base-patch32); "" = CLIP-I/CLIP-T n/a
+  dino_path: ""             # DINO ViT-S/16: local transformers ViT folder or hub id (facebook/dino-vits16); "" = DINO n/a
+  lpips_path: ""            # local folder with VGG-16 weights (vgg16*.safetensors or torchvision's vgg16-*.pth; optional lpips vgg.pth); "" = LPIPS n/a
+  device: auto              # auto (cuda when available) | cpu | cuda | cuda:N
+  samples_per_view: 2       # stage-1 samples per novel-pose view (controlbooth.sample_views), each with its own seed
+  sample_seed: 1000         # first seed of the stage-1 samples
+  prompt: "a photo of a {class_word}, {view}, full body"       # CLIP-T text of a full-body image ({view}: front view, ...)
+  head_prompt: "a close-up photo of the face of a {class_word}"  # CLIP-T text of a head crop
+  head_scale: 3.2           # head crop side / face extent (from the OpenPose face keypoints)
+  head_min_face_px: 6       # no head crop for a smaller face (pixels)
+  head_size: 224            # side of the head crops
 
 render:                     # the finished avatar -> avatar/<subject>/ (turntable and mesh settings: nerf.export)
   view_size: 512            # side of the 4 GT-protocol views 0/90/180/270

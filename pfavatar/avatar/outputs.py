@@ -30,6 +30,15 @@ class RenderOutputsConfig:
     evaluate_body_init: bool = True  # also score the body-only initialisation (the untrained field), for comparison
 
 
+def avatar_body(avatar_json: Path, body_cfg):
+    """The avatar's canonical body (shape and canonical pose recorded in avatar.json)."""
+    from pfavatar.body.config import body_model
+    from pfavatar.body.model import CanonicalPose
+
+    fitted = json.loads(Path(avatar_json).read_text())["extra"]["body"]
+    return body_model(body_cfg).build(fitted["shape"], CanonicalPose(**fitted["canonical"]))
+
+
 def read_rgb(path: Path) -> np.ndarray:
     img = cv2.imread(str(path), cv2.IMREAD_COLOR)
     return cv2.cvtColor(img, cv2.COLOR_BGR2RGB).astype(np.float32) / 255.0

@@ -36,16 +36,12 @@ def _generate(pipe, prompts, controls, size, steps, guidance, seed, device, dtyp
         return pipe(**kw).images
 
 
-def sample_grid(
-    backend: DiffusionConfig, folder: Path, cfg, token: str, class_word: str, out_png: Path, root: Path | None = None,
-    body: BodyConfig = BodyConfig(),
-) -> list[str]:
-    """Write the grid PNG; `cfg` is the ControlBoothConfig, `body` the body whose skeletons it
-    shows. Returns the prompts used."""
-    size = cfg.resolution
-    views = skeletons.grid_skeletons(size, cfg.sample_views, body)
-    prompts = [cfg.sample_prompt.format(token=token, class_word=class_word, view=VIEW_PHRASES.get(v, v)) for v, _ in views]
-    maps = np.stack([m for _, m in views])
+def novel_pose_samples(
+    backend: DiffusionConfig, folder: Path, cfg, prompts: list[str], maps: np.ndarray, seed: int, root: Path | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """(personalized, base model) images (N, H, W, 3) in [0, 1] for prompts and skeleton maps
+    (N, H, W, 3 uint8; ignored without pose conditioning), image i with seed `seed + i`; `cfg` is
+    the ControlBoothConfig the weights in `folder` were trained with."""
     controls = torch.from_numpy(maps).permute(0, 3, 1, 2).float() / 255.0 if cfg.pose_conditioning else None
     device = device_of(backend)
     dtype = autocast_dtype(backend, device)
@@ -55,7 +51,7 @@ def sample_grid(
     cast_frozen(personal, device, dtype)
     cast_frozen(base, device, dtype)
     pipe = make_pipeline(personal, cfg.sample_sampler)
-    args = (size, cfg.sample_steps, cfg.sample_guidance, cfg.sample_seed, device, dtype)
+    args = (cfg.resolution, cfg.sample_steps, cfg.sample_guidance, seed, device, dtype)
     pers = _generate(pipe, prompts, controls, *args)
     if kind == "lora":
         pipe.disable_lora()
@@ -63,6 +59,19 @@ def sample_grid(
         pipe.enable_lora()
     else:
         ref = _generate(make_pipeline(base, cfg.sample_sampler), prompts, controls, *args)
+    return pers, ref
+
+
+def sample_grid(
+    backend: DiffusionConfig, folder: Path, cfg, token: str, class_word: str, out_png: Path, root: Path | None = None,
+    body: BodyConfig = BodyConfig(),
+) -> list[str]:
+    """Write the grid PNG; `cfg` is the ControlBoothConfig, `body` the body whose skeletons it
+    shows. Returns the prompts used."""
+    views = skeletons.grid_skeletons(cfg.resolution, cfg.sample_views, body)
+    prompts = [cfg.sample_prompt.format(token=token, class_word=class_word, view=VIEW_PHRASES.get(v, v)) for v, _ in views]
+    maps = np.stack([m for _, m in views])
+    pers, ref = novel_pose_samples(backend, folder, cfg, prompts, maps, cfg.sample_seed, root)
     rows = [maps, _u8(pers), _u8(ref)]
     labels = ["skeleton", "personalized", "base model"]
     _write_grid(out_png, rows, labels, [v for v, _ in views])

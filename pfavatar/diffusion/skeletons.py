@@ -61,11 +61,17 @@ def grid_view(body: Body, name: str, size: int) -> tuple[Camera, PosedBody | Non
 
 def grid_skeletons(size: int, names: tuple[str, ...], body_cfg: BodyConfig = BodyConfig()) -> list[tuple[str, np.ndarray]]:
     """The fixed novel-pose layouts of the sample grid: (name, skeleton map (size, size, 3) uint8)."""
+    return [(name, m) for name, m, _ in grid_skeletons_keypoints(size, names, body_cfg)]
+
+
+def grid_skeletons_keypoints(size: int, names: tuple[str, ...], body_cfg: BodyConfig = BodyConfig()):
+    """As `grid_skeletons`, with each map's OpenPose-18 keypoints (18 x 3, pixels) as a third item."""
     body = body_for(body_cfg)
     out = []
     for name in names:
         camera, posed = grid_view(body, name, size)
-        out.append((name, skeleton_map(body, camera, posed)[0]))
+        m, kp = skeleton_map(body, camera, posed)
+        out.append((name, m, kp.body))
     return out
 
 

@@ -15,11 +15,10 @@ import numpy as np
 import torch
 
 from pfavatar.avatar.outputs import (
-    RenderOutputsConfig, gt_views_folder, load_gt, protocol_cameras, read_rgb, summary_page, write_mask, write_rgb,
+    RenderOutputsConfig, avatar_body, gt_views_folder, load_gt, protocol_cameras, read_rgb, summary_page, write_mask, write_rgb,
 )
 from pfavatar.avatar.trainer import init_field, render_cameras
-from pfavatar.body.config import BodyConfig, body_model, build_body
-from pfavatar.body.model import CanonicalPose
+from pfavatar.body.config import BodyConfig, build_body
 from pfavatar.config import from_dict
 from pfavatar.entry import common
 from pfavatar.evaluate.metrics import evaluate_views
@@ -47,8 +46,7 @@ def main(argv=None):
     src = Path(args.avatar)
     field, occupancy = load_field(src / "avatar.safetensors")
     body_cfg = from_dict(BodyConfig, json.loads(args.body), prefix="body")
-    fitted = json.loads((src / "avatar.json").read_text())["extra"]["body"]  # the avatar's canonical body
-    body = body_model(body_cfg).build(fitted["shape"], CanonicalPose(**fitted["canonical"]))
+    body = avatar_body(src / "avatar.json", body_cfg)
     gt_folder = gt_views_folder(Path(args.album)) if cfg.evaluate else None
     cams = protocol_cameras(body, cfg.view_size, gt_folder)
     with torch.no_grad():

@@ -57,7 +57,7 @@ rule boothavatar:
         "{PY} pfavatar.entry.boothavatar --params {params.cfg:q} --nerf {params.nerf:q} --body {params.body:q}"
         " --backend {params.backend:q} --samples {input.prep}/samples.json --fit {input.bodyfit}/fit.json"
         " --controlbooth {input.controlbooth}"
-        " --data-root . --root {params.root:q} --work work/boothavatar/{wildcards.subject} --threads {threads}"
+        " --data-root . --root {params.root:q} --work work/{output} --threads {threads}"
         " --out {output} --log {log}"
 
 

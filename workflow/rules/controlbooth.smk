@@ -6,45 +6,48 @@
 from pfavatar.diffusion.priors import BODY_POSES, body_poses_folder, prior_set_name
 
 
-def prior_set(subject):
-    """Name of the prior set a subject trains with (class word + prior/backend/body settings).
-    The body config is the global `body` section: the one body.smk's prior_poses rule draws with."""
+def prior_set(subject, variant=None):
+    """Name of the prior set a subject (under a variant) trains with (class word + prior/backend/body
+    settings). The body config is the global `body` section: the one body.smk's prior_poses rule draws with."""
     return prior_set_name(
-        settings.stage_config(config, "priors", subject),
-        settings.stage_config(config, "diffusion", subject),
+        settings.stage_config(config, "priors", subject, variant),
+        settings.stage_config(config, "diffusion", subject, variant),
         settings.subject_config(config, subject).class_word,
-        settings.stage_config(config, "controlbooth", subject).pose_conditioning,
+        settings.stage_config(config, "controlbooth", subject, variant).pose_conditioning,
         settings.stage_config(config, "body"),
     )
 
 
-# prior set name -> the first subject that uses it (its resolved settings define the set)
+# prior set name -> the first (subject, variant) that uses it (its resolved settings define the set)
 PRIOR_SETS = {}
 for _subject in config.get("subjects") or {}:
-    PRIOR_SETS.setdefault(prior_set(_subject), _subject)
+    for _variant in (None, *settings.variant_names(config)):
+        PRIOR_SETS.setdefault(prior_set(_subject, _variant), (_subject, _variant))
 
 
 def prior_subject(wildcards):
+    """(subject, variant) whose settings define the prior set."""
     if wildcards.prior_set not in PRIOR_SETS:
         raise WorkflowError(f"priors/{wildcards.prior_set}: no subject uses this prior set; known: {sorted(PRIOR_SETS)}")
     return PRIOR_SETS[wildcards.prior_set]
 
 
 def prior_params(stage):
-    return lambda wc: json.dumps(settings.stage_dict(config, stage, prior_subject(wc)), sort_keys=True)
+    return lambda wc: json.dumps(settings.stage_dict(config, stage, *prior_subject(wc)), sort_keys=True)
 
 
 def prior_pose_maps(wildcards):
     """The skeleton-map folder: the body model's prior_poses rule output (priors.poses: body,
     n = num_images, size = resolution, seed = seed) or the user's folder (relative to results/)."""
-    cfg = settings.stage_config(config, "priors", prior_subject(wildcards))
+    cfg = settings.stage_config(config, "priors", *prior_subject(wildcards))
     return body_poses_folder(cfg) if cfg.poses == BODY_POSES else cfg.poses
 
 
 def subject_priors(wildcards):
-    if settings.stage_config(config, "controlbooth", wildcards.subject).lambda_cppl <= 0:
+    variant = getattr(wildcards, "variant", None)
+    if settings.stage_config(config, "controlbooth", wildcards.subject, variant).lambda_cppl <= 0:
         return []
-    return [f"priors/{prior_set(wildcards.subject)}"]
+    return [f"priors/{prior_set(wildcards.subject, variant)}"]
 
 
 rule priors:
@@ -57,8 +60,8 @@ rule priors:
     params:
         cfg=prior_params("priors"),
         backend=prior_params("diffusion"),
-        class_word=lambda wc: settings.subject_config(config, prior_subject(wc)).class_word,
-        pose=lambda wc: str(settings.stage_config(config, "controlbooth", prior_subject(wc)).pose_conditioning).lower(),
+        class_word=lambda wc: settings.subject_config(config, prior_subject(wc)[0]).class_word,
+        pose=lambda wc: str(settings.stage_config(config, "controlbooth", *prior_subject(wc)).pose_conditioning).lower(),
         root=str(ROOT),
     log:
         "logs/priors/{prior_set}.log",
@@ -97,4 +100,4 @@ rule controlbooth:
     shell:
         "{PY} pfavatar.entry.controlbooth --params {params.cfg:q} --backend {params.backend:q}"
         " --samples {input.prep}/samples.json --body {params.body:q} {params.priors} --data-root . --root {params.root:q}"
-        " --work work/controlbooth/{wildcards.subject} --threads {threads} --out {output} --log {log}"
+        " --work work/{output} --threads {threads} --out {output} --log {log}"
