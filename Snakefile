@@ -10,6 +10,8 @@
 
 configfile: "config/config.yaml"
 
+report: "workflow/report/workflow.rst"
+
 include: "workflow/common.smk"
 
 workdir: str(RESULTS)
@@ -22,3 +24,4 @@ include: "workflow/rules/avatar.smk"
 include: "workflow/rules/bench.smk"
 include: "workflow/rules/evaluate.smk"
 include: "workflow/rules/variants.smk"
+include: "workflow/rules/tables.smk"

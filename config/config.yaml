@@ -40,9 +40,10 @@ subjects:
 paths:
   results: results                # where every output goes (relative to the repository root, or absolute)
 
-bench:                            # benchmark sets: snakemake --cores 2 bench/<set> -> bench/<set>/table.md + table.csv
+bench:                            # benchmark sets: snakemake --cores 2 bench/<set> -> bench/<set>/table.md + table.csv; tables/<set> -> the paper's tables
   sets:                           # set name -> its subjects (each under subjects:); one table row per subject, plus their mean
     synth5: [synth5_a, synth5_b, synth5_c, synth5_d, synth5_e]
+  variants: []                    # the variants snakemake tables/<set> runs (each under variants:); [] = all of them
 
 variants:                         # ablation overlays of stage settings, applied last (subject settings <- variant); only
                                   # diffusion, priors, controlbooth, nerf, boothavatar, render, evaluate may change. A stage whose

@@ -41,6 +41,7 @@ class PathsConfig:
 @dataclass(frozen=True)
 class BenchConfig:
     sets: dict[str, tuple[str, ...]] = field(default_factory=dict)  # benchmark set name -> its subjects (each under subjects:)
+    variants: tuple[str, ...] = ()  # the variants tables/<set> runs, in table order (each under variants:); () = all
 
 
 def bench_config(config: dict) -> BenchConfig:
@@ -57,7 +58,15 @@ def bench_config(config: dict) -> BenchConfig:
                 raise ConfigError(f"bench.sets.{name}: {subject!r} is not under subjects:")
         if len(set(members)) != len(members):
             raise ConfigError(f"bench.sets.{name}: lists a subject twice")
+    for variant in bench.variants:
+        if variant not in (config.get("variants") or {}):
+            raise ConfigError(f"bench.variants: {variant!r} is not under variants:")
     return bench
+
+
+def table_variants(config: dict) -> tuple[str, ...]:
+    """The variants the tables run: bench.variants, or every variant in config order."""
+    return bench_config(config).variants or variant_names(config)
 
 
 def subject_config(config: dict, subject: str) -> SubjectConfig:

@@ -10,6 +10,12 @@ def fit_params(wildcards):
     return json.dumps((section.get("album") or {}).get("fit") or {}, sort_keys=True)
 
 
+def avatar_report(folder):
+    """The finished avatar's folder, with its summary, loss curves and turntable in the report."""
+    return report(directory(folder), patterns=["{name}.png", "{name}.mp4"], caption="../report/summary.rst",
+                  category="Avatar", subcategory="{subject}", labels={"file": "{name}"})
+
+
 rule bodyfit:
     input:
         prep="prep/{subject}",
@@ -68,7 +74,7 @@ rule render:
         controlbooth="controlbooth/{subject}",
         album=synth_album,
     output:
-        directory("avatar/{subject}"),
+        avatar_report("avatar/{subject}"),
     params:
         cfg=stage_params("render"),
         nerf=stage_params("nerf"),

@@ -82,7 +82,8 @@ rule controlbooth:
         prep="prep/{subject}",
         priors=subject_priors,
     output:
-        directory("controlbooth/{subject}"),
+        report(directory("controlbooth/{subject}"), patterns=["samples.png"], caption="../report/samples.rst",
+               category="ControlBooth", subcategory="{subject}"),
     params:
         cfg=stage_params("controlbooth"),
         backend=stage_params("diffusion"),

@@ -127,7 +127,8 @@ rule prep:
         crops="crops/{subject}",
         captions="captions/{subject}/captions.json",
     output:
-        directory("prep/{subject}"),
+        report(directory("prep/{subject}"), patterns=["contact_sheet.png"], caption="../report/contact_sheet.rst",
+               category="Preprocessing", subcategory="{subject}"),
     params:
         token=lambda wc: settings.stage_config(config, "captions", wc.subject).token,
         class_word=lambda wc: settings.subject_config(config, wc.subject).class_word,
