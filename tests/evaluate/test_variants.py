@@ -1,0 +1,72 @@
+"""Ablation variants: overlays, routing of each stage to the shared default output or the
+variant's own, and the workflow's plan for tables/demo (a dry run from an empty results folder)."""
+
+import re
+
+import pytest
+import yaml
+
+from pfavatar import settings
+from pfavatar import variants as plan
+from pfavatar.config import load_yaml
+from pfavatar.errors import ConfigError
+from support import ROOT, run_snakemake
+
+CONFIG = load_yaml(ROOT / "config/config.yaml")
+ALL = ("full", "no_head_data", "dreambooth", "vanilla_sds", "no_geo", "single_resolution", "no_album")
+
+
+def test_variant_overlays_apply_last_with_per_profile_settings():
+    assert settings.variant_names(CONFIG) == ALL
+    assert settings.stage_dict(CONFIG, "boothavatar", "demo", "single_resolution")["train"]["resolution"] == 64  # demo profile
+    bare = {**CONFIG, "subjects": {**CONFIG["subjects"], "plain": {"class_word": "man"}}}
+    assert settings.stage_dict(bare, "boothavatar", "plain", "single_resolution")["train"]["resolution"] == 512
+    assert settings.stage_config(CONFIG, "controlbooth", "demo", "dreambooth").pose_conditioning is False
+    assert settings.stage_config(CONFIG, "controlbooth", "demo").pose_conditioning is True
+
+
+@pytest.mark.parametrize("overlay, message", [
+    ({"crops": {"enabled": False}}, "variants.bad.crops: a variant may change only"),
+    ({"profiles": {"nope": {}}}, "variants.bad.profiles.nope: unknown profile"),
+    ({"boothavatar": {"geo": {"enabled": "maybe"}}}, "geo.enabled"),
+])
+def test_bad_variants_name_the_key(overlay, message):
+    with pytest.raises(ConfigError, match=re.escape(message)):
+        settings.validate({**CONFIG, "variants": {"bad": overlay}})
+
+
+def test_routes_share_what_a_variant_leaves_alone():
+    routes = plan.plan(CONFIG, ("demo",), ALL)["routes"]
+    assert set(routes["full"]["demo"].values()) == {f"{n.folder}/demo" for n in plan.STAGES.values()}
+    no_geo = routes["no_geo"]["demo"]
+    assert no_geo["controlbooth"] == "controlbooth/demo" and no_geo["bodyfit"] == "bodyfit/demo"
+    assert no_geo["evaluate_samples"] == "evaluate/samples/demo"
+    assert no_geo["boothavatar"] == "variants/no_geo/boothavatar/demo" and no_geo["render"] == "variants/no_geo/avatar/demo"
+    dreambooth = routes["dreambooth"]["demo"]
+    assert dreambooth["controlbooth"] == "variants/dreambooth/controlbooth/demo"
+    assert dreambooth["evaluate_samples"] == "variants/dreambooth/evaluate/samples/demo"
+    assert dreambooth["bodyfit"] == "bodyfit/demo"  # the body fit reads only boothavatar.album.fit and body
+    counts = plan.plan(CONFIG, ("demo",), ALL)
+    assert (counts["stage_runs_shared"], counts["stage_runs_unshared"]) == (3 + 1 + 7 + 7 + 3 + 7, 7 * 6)
+
+
+def test_tables_demo_dry_run_shares_upstream_stages(tmp_path):
+    proc = run_snakemake(tmp_path / "results", ["tables/demo"], flags=("-n",))
+    stats = dict(re.findall(r"^(\w+)\s+(\d+)$", proc.stdout.split("Job stats:", 1)[1], re.M))
+    stats = {k: int(v) for k, v in stats.items()}
+    once = ("synth", "ingest", "segment", "pose", "crops", "captions", "prep", "bodyfit", "controlbooth", "boothavatar",
+            "render", "evaluate_samples", "evaluate_avatar", "tables")
+    assert all(stats[r] == 1 for r in once), stats
+    assert stats["priors"] == 2  # the ControlNet prior set and DreamBooth's class-prompt set
+    assert stats["controlbooth_variant"] == 2 and stats["evaluate_samples_variant"] == 2  # no_head_data, dreambooth
+    assert stats["boothavatar_variant"] == stats["render_variant"] == stats["evaluate_avatar_variant"] == 6
+    assert stats["variant"] == 7
+    assert "bodyfit_variant" not in stats
+
+
+def test_tables_micro_set_plans_two_variants(tmp_path):
+    cfg = tmp_path / "micro.yaml"
+    cfg.write_text(yaml.safe_dump({"bench": {"sets": {"micro": ["demo"]}, "variants": ["full", "no_geo"]}}))
+    proc = run_snakemake(tmp_path / "results", ["tables/micro"], flags=("-n",), configfiles=(cfg,))
+    assert re.search(r"^variant\s+2$", proc.stdout, re.M) and re.search(r"^boothavatar_variant\s+1$", proc.stdout, re.M)
+    assert not re.search(r"^controlbooth_variant", proc.stdout, re.M)
