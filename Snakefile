@@ -8,7 +8,10 @@
 #   tables/<set>            the paper's Tables 1-4 over a set (bench.sets or a subject name): every variant
 # Run from the repository root: snakemake --cores 2 avatar/demo
 
-configfile: "config/config.yaml"
+import os
+
+# absolute: the report reads it again after `workdir:` has moved into results/
+configfile: os.path.join(workflow.basedir, "config/config.yaml")
 
 report: "workflow/report/workflow.rst"
 

@@ -48,15 +48,28 @@ bench:                            # benchmark sets: snakemake --cores 2 bench/<s
 variants:                         # ablation overlays of stage settings, applied last (subject settings <- variant); only
                                   # diffusion, priors, controlbooth, nerf, boothavatar, render, evaluate may change. A stage whose
                                   # settings and upstream settings a variant leaves alone is shared with the default run.
+                                  # The ablations skip the body-only baseline renders: the same fitted body for every variant,
+                                  # so the default run's figure serves them all.
   full: {}                          # the method as configured (= the default outputs)
-  no_head_data: {controlbooth: {use_head_data: false}}     # ControlBooth without the head crops
-  dreambooth: {controlbooth: {pose_conditioning: false}}   # vanilla DreamBooth: no ControlNet, class-prompt priors
-  vanilla_sds: {boothavatar: {sds: {skeleton: false}}}     # SDS without skeleton conditioning (not 3D-SDS)
-  no_geo: {boothavatar: {geo: {enabled: false}}}           # without L_geo
-  single_resolution:                # one fixed render resolution (the schedule's last), no multi-resolution schedule
+  no_head_data:                     # ControlBooth without the head crops
+    controlbooth: {use_head_data: false}
+    render: &ablation_render {evaluate_body_init: false}
+  dreambooth:                       # vanilla DreamBooth: no ControlNet, class-prompt priors
+    controlbooth: {pose_conditioning: false}
+    render: *ablation_render
+  vanilla_sds:                      # SDS without skeleton conditioning (not 3D-SDS)
+    boothavatar: {sds: {skeleton: false}}
+    render: *ablation_render
+  no_geo:                           # without L_geo
+    boothavatar: {geo: {enabled: false}}
+    render: *ablation_render
+  single_resolution:                # one fixed render resolution (the schedule's last) instead of the multi-resolution schedule
     boothavatar: {train: {resolution: 512}}
+    render: *ablation_render
     profiles: {demo: {boothavatar: {train: {resolution: 64}}}}  # per-profile settings of a variant (the demo's last is 64)
-  no_album: {boothavatar: {album: {enabled: false}}}       # without the album photometric term (beyond the paper)
+  no_album:                         # without the album photometric term (beyond the paper)
+    boothavatar: {album: {enabled: false}}
+    render: *ablation_render
 
 profiles:
   demo:                             # small, fast settings: the whole demo runs in minutes on a laptop CPU

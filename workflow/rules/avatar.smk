@@ -12,7 +12,7 @@ def fit_params(wildcards):
 
 def avatar_report(folder):
     """The finished avatar's folder, with its summary, loss curves and turntable in the report."""
-    return report(directory(folder), patterns=["{name}.png", "{name}.mp4"], caption="../report/summary.rst",
+    return report(directory(folder), patterns=["{name,summary|loss_curves}.png", "{name,turntable}.mp4"], caption="../report/summary.rst",
                   category="Avatar", subcategory="{subject}", labels={"file": "{name}"})
 
 

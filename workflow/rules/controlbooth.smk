@@ -82,7 +82,7 @@ rule controlbooth:
         prep="prep/{subject}",
         priors=subject_priors,
     output:
-        report(directory("controlbooth/{subject}"), patterns=["samples.png"], caption="../report/samples.rst",
+        report(directory("controlbooth/{subject}"), patterns=["{name,samples}.png"], caption="../report/samples.rst",
                category="ControlBooth", subcategory="{subject}"),
     params:
         cfg=stage_params("controlbooth"),

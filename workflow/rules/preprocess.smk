@@ -127,7 +127,7 @@ rule prep:
         crops="crops/{subject}",
         captions="captions/{subject}/captions.json",
     output:
-        report(directory("prep/{subject}"), patterns=["contact_sheet.png"], caption="../report/contact_sheet.rst",
+        report(directory("prep/{subject}"), patterns=["{name,contact_sheet}.png"], caption="../report/contact_sheet.rst",
                category="Preprocessing", subcategory="{subject}"),
     params:
         token=lambda wc: settings.stage_config(config, "captions", wc.subject).token,

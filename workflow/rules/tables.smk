@@ -16,7 +16,7 @@ rule tables:
     input:
         lambda wc: [f"variants/{v}/{s}.json" for v in settings.table_variants(config) for s in table_subjects(wc)],
     output:
-        report(directory("tables/{table_set}"), patterns=["{name}.md"], caption="../report/tables.rst", category="Tables",
+        report(directory("tables/{table_set}"), patterns=["{name,table[1-4]|timing}.md"], caption="../report/tables.rst", category="Tables",
                subcategory="{table_set}"),
     params:
         subjects=lambda wc: json.dumps(table_subjects(wc)),
