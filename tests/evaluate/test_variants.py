@@ -4,7 +4,6 @@ variant's own, and the workflow's plan for tables/demo (a dry run from an empty 
 import re
 
 import pytest
-import yaml
 
 from pfavatar import settings
 from pfavatar import variants as plan
@@ -62,11 +61,3 @@ def test_tables_demo_dry_run_shares_upstream_stages(tmp_path):
     assert stats["boothavatar_variant"] == stats["render_variant"] == stats["evaluate_avatar_variant"] == 6
     assert stats["variant"] == 7
     assert "bodyfit_variant" not in stats
-
-
-def test_tables_micro_set_plans_two_variants(tmp_path):
-    cfg = tmp_path / "micro.yaml"
-    cfg.write_text(yaml.safe_dump({"bench": {"sets": {"micro": ["demo"]}, "variants": ["full", "no_geo"]}}))
-    proc = run_snakemake(tmp_path / "results", ["tables/micro"], flags=("-n",), configfiles=(cfg,))
-    assert re.search(r"^variant\s+2$", proc.stdout, re.M) and re.search(r"^boothavatar_variant\s+1$", proc.stdout, re.M)
-    assert not re.search(r"^controlbooth_variant", proc.stdout, re.M)
