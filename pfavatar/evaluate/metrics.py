@@ -121,7 +121,7 @@ def psnr(pred: np.ndarray, gt: np.ndarray, mask: np.ndarray | None = None) -> fl
 
 def ssim_map(pred: np.ndarray, gt: np.ndarray) -> tuple[float, np.ndarray]:
     """SSIM of two HxWx3 images in [0, 1] and its per-pixel map (HxW, channel mean)."""
-    score, full = structural_similarity_index_measure(_t(pred).double(), _t(gt).double(), data_range=1.0,
+    score, full = structural_similarity_index_measure(_t(pred), _t(gt), data_range=1.0,
                                                       return_full_image=True)
     return float(score), full[0].mean(0).numpy()
 
