@@ -131,7 +131,8 @@ def ssim(pred: np.ndarray, gt: np.ndarray) -> float:
 
 
 def lpips_map(net: LpipsVgg, pred: np.ndarray, gt: np.ndarray) -> np.ndarray:
-    return net(_t(pred), _t(gt))[0, 0].numpy()
+    device = next(net.parameters()).device
+    return net(_t(pred).to(device), _t(gt).to(device))[0, 0].cpu().numpy()
 
 
 def mask_iou(pred: np.ndarray, gt: np.ndarray, threshold: float = 0.5) -> float:
