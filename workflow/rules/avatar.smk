@@ -10,10 +10,10 @@ def fit_params(wildcards):
     return json.dumps((section.get("album") or {}).get("fit") or {}, sort_keys=True)
 
 
-def avatar_report(folder):
+def avatar_report(folder, subcategory="{subject}"):
     """The finished avatar's folder, with its summary, loss curves and turntable in the report."""
-    return report(directory(folder), patterns=["{name,summary|loss_curves}.png", "{name,turntable}.mp4"], caption="../report/summary.rst",
-                  category="Avatar", subcategory="{subject}", labels={"file": "{name}"})
+    return report(directory(folder), patterns=["{name,summary|loss_curves}.png", "{name,turntable}.mp4"],
+                  caption="../report/summary.rst", category="Avatar", subcategory=subcategory, labels={"file": "{name}"})
 
 
 rule bodyfit:

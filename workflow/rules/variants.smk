@@ -82,7 +82,7 @@ if VARIANTS:
             controlbooth=routed("controlbooth"),
             album=synth_album,
         output:
-            avatar_report("variants/{variant}/avatar/{subject}"),
+            avatar_report("variants/{variant}/avatar/{subject}", "{subject} ({variant})"),
         params:
             cfg=variant_params("render"),
             nerf=variant_params("nerf"),
