@@ -17,6 +17,7 @@ def main(argv=None):
     p.add_argument("--subjects", required=True, help="JSON list of the set's subjects")
     p.add_argument("--variants", required=True, help="JSON list of the variants, in config order")
     p.add_argument("--backends", required=True, help="JSON {subject: diffusion.base_model}")
+    p.add_argument("--runs", required=True, help="JSON [stage runs with sharing, without] of the variants' stages")
     p.add_argument("--results", default=".", help="the results folder")
     p.add_argument("--out", required=True)
     args = p.parse_args(argv)
@@ -29,7 +30,8 @@ def main(argv=None):
         for s in res.subjects:
             for stage in ("evaluate_samples", "evaluate_avatar"):
                 unavailable.update((res.evaluation(v, s, stage) or {}).get("unavailable") or {})
-    tables = build_tables(res, args.set, backends.pop() if len(backends) == 1 else ", ".join(sorted(backends)), unavailable)
+    tables = build_tables(res, args.set, backends.pop() if len(backends) == 1 else ", ".join(sorted(backends)), unavailable,
+                          tuple(json.loads(args.runs)))
     with atomic_dir(args.out) as tmp:
         for t in tables:
             (tmp / f"{t.name}.md").write_text(to_markdown(t))

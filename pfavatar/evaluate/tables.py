@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from pfavatar.evaluate.bench import stage_seconds
+from pfavatar.variants import STAGES
 
 NA = "n/a"
 IDENTITY = tuple((m, p) for m in ("clip_i", "dino", "clip_t") for p in ("body", "head"))
@@ -85,7 +86,7 @@ PAPER = {
 ABLATIONS = (("full", "Full"), ("no_head_data", "w/o Head Part Data"), ("dreambooth", "w/o ControlBooth (DreamBooth)"),
              ("vanilla_sds", "w/o 3D-SDS (vanilla SDS)"), ("no_geo", "w/o L_geo"),
              ("single_resolution", "w/o Multi-sampling (one resolution)"), ("no_album", "w/o album term (ours only)"))
-TIMED = ("controlbooth", "bodyfit", "boothavatar", "render", "evaluate_samples", "evaluate_avatar")
+TIMED = tuple(STAGES)  # the variant-routable stages, in workflow order
 
 
 def _load(path: Path) -> dict | None:
@@ -177,9 +178,11 @@ def _ablation(r, v, s):
     return {**_avatar_identity(r, v, s), **_avatar_image(r, v, s)}
 
 
-def build_tables(res: SetResults, set_name: str, backend: str, unavailable: dict[str, str]) -> list[Table]:
+def build_tables(res: SetResults, set_name: str, backend: str, unavailable: dict[str, str],
+                 runs: tuple[int, int]) -> list[Table]:
     """Tables 1-4 and the timing table; `backend` names the diffusion model (captions say when
-    it is the tiny random one), `unavailable` the learned metrics that read n/a and why."""
+    it is the tiny random one), `unavailable` the learned metrics that read n/a and why, `runs`
+    the stage runs with and without sharing (`pfavatar.variants.plan`)."""
     where = f"Ours: mean over the {len(res.subjects)} subject(s) of set `{set_name}` ({', '.join(res.subjects)})"
     if backend == "tiny":
         where += ", with the tiny random diffusion model (test-sized, untrained: figures exercise the pipeline, not the method)"
@@ -208,13 +211,11 @@ def build_tables(res: SetResults, set_name: str, backend: str, unavailable: dict
                "GT views in PuzzleAvatar's protocol (this project's addition). " + where,
                IDENTITY_COLUMNS + IMAGE_COLUMNS,
                [(label, res.mean(v, _ablation)) for v, label in ABLATIONS if v in res.variants], PAPER["table4"])
-    runs = {res.record(v, s)["routes"].get(st) for v in res.variants for s in res.subjects for st in TIMED} - {None}
     timing = Table("timing", "Wall time per stage and variant (s)",
                    f"Mean over the subjects of the rules' benchmark files. (default run) = the default run's output, computed "
                    f"once and shared by every variant that leaves the stage and its upstream stages alone; 'added' sums the "
-                   f"stages a variant ran itself. Stage runs for {len(res.variants)} variant(s): {len(runs)} with sharing, "
-                   f"{len(res.variants) * len(res.subjects) * len(TIMED)} without (preprocessing and the body fit's inputs "
-                   f"are shared by every variant). {where.split('. Reference')[0]}.",
+                   f"stages a variant ran itself. Runs of these stages for {len(res.variants)} variant(s): {runs[0]} with sharing, "
+                   f"{runs[1]} without (preprocessing is shared by every variant). {where.split('. Reference')[0]}.",
                    tuple(Column(s, s, False, "{:.1f}") for s in TIMED) + (Column("added", "added", False, "{:.1f}"),))
     for v in res.variants:
         values: dict[str, float | None] = {}

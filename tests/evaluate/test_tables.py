@@ -51,7 +51,7 @@ def tables(tmp_path):
     _micro(results)
     out = results / "tables" / "micro"
     entry.main(["--set", "micro", "--subjects", json.dumps(SUBJECTS), "--variants", json.dumps(["full", "no_geo"]),
-                "--backends", json.dumps({"a": "tiny", "b": "tiny"}), "--results", str(results), "--out", str(out)])
+                "--backends", json.dumps({"a": "tiny", "b": "tiny"}), "--runs", "[18, 24]", "--results", str(results), "--out", str(out)])
     return out
 
 
@@ -87,5 +87,5 @@ def test_tables_formats_captions_and_timing(tables):
     assert timing["full"]["render"] == "n/a"  # no benchmark file: not a guess
     assert timing["full"]["added"] == "0.0"
     tmd = (tables / "timing.md").read_text()
-    assert "20.5 (default run)" in tmd and "with sharing" in tmd
+    assert "20.5 (default run)" in tmd and "18 with sharing, 24 without" in tmd
     assert (tables / "tables.md").read_text().count("## Table") == 4

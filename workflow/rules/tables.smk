@@ -21,6 +21,8 @@ rule tables:
     params:
         subjects=lambda wc: json.dumps(table_subjects(wc)),
         variants=json.dumps(list(settings.table_variants(config))),
+        runs=lambda wc: json.dumps([variant_plan.plan(config, tuple(table_subjects(wc)), settings.table_variants(config))[k]
+                                    for k in ("stage_runs_shared", "stage_runs_unshared")]),
         backends=lambda wc: json.dumps({s: settings.stage_config(config, "diffusion", s).base_model for s in table_subjects(wc)}),
     log:
         "logs/tables/{table_set}.log",
@@ -33,4 +35,4 @@ rule tables:
         mem_mb=1000,
     shell:
         "{PY} pfavatar.entry.tables --set {wildcards.table_set} --subjects {params.subjects:q} --variants {params.variants:q}"
-        " --backends {params.backends:q} --results . --out {output} --log {log}"
+        " --backends {params.backends:q} --runs {params.runs:q} --results . --out {output} --log {log}"
