@@ -39,11 +39,10 @@ def test_report_of_a_micro_tables_run(tmp_path):
                     (target / name).write_bytes(b"\x00\x00\x00\x18ftypmp42")
     evaluations = [p for p, rule in stand_ins if rule.startswith("evaluate_")]
     run_snakemake(results, evaluations, flags=("--touch", "--rerun-triggers", "mtime"), configfiles=(cfg,))  # workflow order
-    run_snakemake(results, ["tables/micro"], flags=("--rerun-triggers", "mtime"), configfiles=(cfg,))
-    assert "n/a" in (results / "tables/micro/table4.md").read_text()
     html = tmp_path / "report.html"
-    proc = run_snakemake(results, ["tables/micro"], flags=("--rerun-triggers", "mtime", "--report", str(html)),
-                         configfiles=(cfg,))
+    proc = run_snakemake(results, ["tables/micro"], configfiles=(cfg,),
+                         flags=("--rerun-triggers", "mtime", "--report", str(html), "--report-after-run"))
+    assert "n/a" in (results / "tables/micro/table4.md").read_text()
     assert html.stat().st_size > 10_000
     added = set(re.findall(r"Adding (\S+) \(", proc.stdout + proc.stderr))
     assert {"contact_sheet.png", "samples.png", "summary.png", "loss_curves.png", "turntable.mp4", "table4.md",
