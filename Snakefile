@@ -5,9 +5,16 @@
 #   bodyfit/<subject>       the album body fit: shared shape, per-photo pose and camera
 #   avatar/<subject>        the finished avatar (stage 2 and renders)
 #   bench/<set>             one table of a benchmark set (config bench.sets): scores, fit accuracy, stage times
+#   variants/<variant>/<subject>.json  one ablation variant (config variants:) of a subject, evaluated
+#   tables/<set>            the paper's Tables 1-4 over a set (bench.sets or a subject name): every variant
 # Run from the repository root: snakemake --cores 2 avatar/demo  (a bare `snakemake` builds avatar/demo)
 
-configfile: "config/config.yaml"
+import os
+
+# absolute: the report reads it again after `workdir:` has moved into results/
+configfile: os.path.join(workflow.basedir, "config/config.yaml")
+
+report: "workflow/report/workflow.rst"
 
 include: "workflow/common.smk"
 
@@ -26,3 +33,6 @@ include: "workflow/rules/controlbooth.smk"
 include: "workflow/rules/avatar.smk"
 include: "workflow/rules/bench.smk"
 include: "workflow/rules/tryon.smk"
+include: "workflow/rules/evaluate.smk"
+include: "workflow/rules/variants.smk"
+include: "workflow/rules/tables.smk"

@@ -41,9 +41,36 @@ paths:
   results: results                # where every output goes (relative to the repository root, or absolute)
   data: data                      # albums of subjects without an album path: <data>/<subject>/images (any such folder is a subject)
 
-bench:                            # benchmark sets: snakemake --cores 2 bench/<set> -> bench/<set>/table.md + table.csv
+bench:                            # benchmark sets: snakemake --cores 2 bench/<set> -> bench/<set>/table.md + table.csv; tables/<set> -> the paper's tables
   sets:                           # set name -> its subjects (each under subjects:); one table row per subject, plus their mean
     synth5: [synth5_a, synth5_b, synth5_c, synth5_d, synth5_e]
+  variants: []                    # the variants snakemake tables/<set> runs (each under variants:); [] = all of them
+
+variants:                         # ablation overlays of stage settings, applied last (subject settings <- variant); only
+                                  # diffusion, priors, controlbooth, nerf, boothavatar, render, evaluate may change. A stage whose
+                                  # settings and upstream settings a variant leaves alone is shared with the default run.
+                                  # The ablations skip the body-only baseline renders: the same fitted body for every variant,
+                                  # so the default run's figure serves them all.
+  full: {}                          # the method as configured (= the default outputs)
+  no_head_data:                     # ControlBooth without the head crops
+    controlbooth: {use_head_data: false}
+    render: &ablation_render {evaluate_body_init: false}
+  dreambooth:                       # vanilla DreamBooth: no ControlNet, class-prompt priors
+    controlbooth: {pose_conditioning: false}
+    render: *ablation_render
+  vanilla_sds:                      # SDS without skeleton conditioning (not 3D-SDS)
+    boothavatar: {sds: {skeleton: false}}
+    render: *ablation_render
+  no_geo:                           # without L_geo
+    boothavatar: {geo: {enabled: false}}
+    render: *ablation_render
+  single_resolution:                # one fixed render resolution (the schedule's last) instead of the multi-resolution schedule
+    boothavatar: {train: {resolution: 512}}
+    render: *ablation_render
+    profiles: {demo: {boothavatar: {train: {resolution: 64}}}}  # per-profile settings of a variant (the demo's last is 64)
+  no_album:                         # without the album photometric term (beyond the paper)
+    boothavatar: {album: {enabled: false}}
+    render: *ablation_render
 
 profiles:
   demo:                             # small, fast settings: the whole demo runs in minutes on a laptop CPU
@@ -340,13 +367,25 @@ boothavatar:                # stage 2: distil the canonical NeRF avatar -> booth
     template: "a photo of {token} {class_word}, {view} view, {part}"  # view-dependent SDS prompt ({token} {class_word} from prep; {view} front/side/back/overhead; {part} full body / close-up ...)
     negative: ""            # the unconditional prompt of classifier-free guidance
 
+evaluate:                   # identity and image metrics -> evaluate/samples/<subject>/ (stage 1) and evaluate/avatar/<subject>/ (stage 2)
+  clip_path: ""             # CLIP ViT-B/32: local transformers folder or hub id (openai/clip-vit-base-patch32); "" = CLIP-I/CLIP-T n/a
+  dino_path: ""             # DINO ViT-S/16: local transformers ViT folder or hub id (facebook/dino-vits16); "" = DINO n/a
+  lpips_path: ""            # local folder with VGG-16 weights (vgg16*.safetensors or torchvision's vgg16-*.pth; optional lpips vgg.pth); "" = LPIPS n/a
+  device: auto              # auto (cuda when available) | cpu | cuda | cuda:N
+  samples_per_view: 2       # stage-1 samples per novel-pose view (controlbooth.sample_views), each with its own seed
+  sample_seed: 1000         # first seed of the stage-1 samples
+  prompt: "a photo of a {class_word}, {view}, full body"       # CLIP-T text of a full-body image ({view}: front view, ...)
+  head_prompt: "a close-up photo of the face of a {class_word}"  # CLIP-T text of a head crop
+  head_scale: 3.2           # head crop side / face extent (from the OpenPose face keypoints)
+  head_min_face_px: 6       # no head crop for a smaller face (pixels)
+  head_size: 224            # side of the head crops
+
 render:                     # the finished avatar -> avatar/<subject>/ (turntable and mesh settings: nerf.export)
   view_size: 512            # side of the 4 GT-protocol views 0/90/180/270
   turntable: true           # write turntable.mp4
   mesh: true                # write avatar.glb
   evaluate: true            # evaluation.json against a synthetic album's GT views
   evaluate_body_init: true  # also score the body-only initialisation, for comparison
-  metrics: []               # extra learned metrics (lpips, clip_i, dino): need local weights, register them in pfavatar.evaluate.metrics
 
 tryon:                      # text-guided try-on -> tryon/<subject>/<edit>/ (like avatar/<subject>/): continue distilling boothavatar/<subject> with an edit prompt inside one outfit region; SDS, cameras, L_geo and the negative prompt come from boothavatar
   edits:                    # edit name (the folder) -> prompt ({edit} in prompt_template) and region: upper_body | lower_body | shoes | hair

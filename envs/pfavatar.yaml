@@ -56,6 +56,7 @@ dependencies:
       - kiwisolver==1.5.1
       - lazy-importer==0.1.0
       - lazy-loader==0.6
+      - lightning-utilities==0.15.3
       - markdown-it-py==4.3.0
       - MarkupSafe==3.0.4
       - matplotlib==3.11.2
@@ -112,6 +113,7 @@ dependencies:
       - tifffile==2026.3.3
       - tokenizers==0.23.3
       - tomlkit==0.15.3
+      - torchmetrics==1.9.0
       - tqdm==4.70.1
       - traitlets==5.16.1
       - transformers==5.27.0

@@ -26,7 +26,7 @@ import annotated_types as at
 
 from pfavatar.config import SAFE_NAME, bounds, field_types, is_config_class, to_dict
 from pfavatar.io.atomic import write_text
-from pfavatar.settings import BenchConfig, PathsConfig, SubjectConfig
+from pfavatar.settings import VARIANT_STAGES, BenchConfig, PathsConfig, SubjectConfig
 from pfavatar.stages import STAGES, stage_class
 
 SCHEMA_PATH = "workflow/schemas/config.schema.json"
@@ -124,7 +124,7 @@ def _arg_name(tp: Any) -> str:
 
 
 def config_schema() -> dict:
-    """The schema of the whole config file: stage sections, subjects, profiles, paths, bench."""
+    """The schema of the whole config file: stage sections, subjects, profiles, variants, paths, bench."""
     b = Builder()
     sections = {stage: b.ref(stage_class(stage), partial=False) for stage in STAGES}
     overrides = {"type": "object", "additionalProperties": False,
@@ -134,6 +134,13 @@ def config_schema() -> dict:
     subject["properties"]["overrides"] = {"description": "per-stage overrides of this subject",
                                           "$ref": "#/$defs/StageOverrides"}
     names = {"pattern": SAFE_NAME.pattern}
+    variant_overrides = {stage: b.ref(stage_class(stage), partial=True) for stage in VARIANT_STAGES}
+    variant = {"type": "object", "additionalProperties": False, "properties": {
+        **variant_overrides,
+        "profiles": {"description": "profile name -> more of this variant's overrides for subjects of that profile",
+                     "type": "object", "additionalProperties": {"type": "object", "additionalProperties": False,
+                                                                "properties": variant_overrides}},
+    }}
     bench = b.object(BenchConfig, partial=False)
     bench["properties"]["sets"]["propertyNames"] = names
     return {
@@ -148,6 +155,8 @@ def config_schema() -> dict:
                          "type": "object", "propertyNames": names, "additionalProperties": subject},
             "profiles": {"description": "profile name -> partial stage sections a subject may select",
                          "type": "object", "additionalProperties": {"$ref": "#/$defs/StageOverrides"}},
+            "variants": {"description": "variant name -> partial sections of the stages a variant may change (ablations)",
+                         "type": ["object", "null"], "propertyNames": names, "additionalProperties": {"anyOf": [variant, {"type": "null"}]}},
             "paths": b.object(PathsConfig, partial=False),
             "bench": bench,
         },

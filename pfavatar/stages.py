@@ -24,6 +24,7 @@ STAGES: dict[str, str] = {
     "boothavatar": "pfavatar.avatar.trainer:BoothAvatarConfig",
     "render": "pfavatar.avatar.render:RenderOutputsConfig",
     "tryon": "pfavatar.avatar.tryon:TryOnConfig",
+    "evaluate": "pfavatar.evaluate.models:EvaluateConfig",
 }
 
 

@@ -10,6 +10,7 @@ from snakemake.settings.types import DeploymentMethod
 from snakemake.utils import min_version, validate
 
 from pfavatar import settings
+from pfavatar import variants as variant_plan
 from pfavatar.diffusion.priors import BODY_POSES, body_poses_folder, prior_set_name
 from pfavatar.errors import ConfigError
 from pfavatar.io.photos import list_album
@@ -68,7 +69,8 @@ def album(wildcards):
 
 
 def subject_of(wildcards):
-    return wildcards.subject
+    """(subject, variant) of a rule's wildcards: the settings its stages resolve to."""
+    return wildcards.subject, getattr(wildcards, "variant", None)
 
 
 def synth_name(subject):
@@ -118,10 +120,11 @@ class StageJSON(str):
     this type, so it does not track it: the short digest (`digests`) is tracked instead."""
 
 
-def resolved(stage, subject=None, section=None):
-    """The stage's merged config (defaults <- profile <- subject), its paths made absolute;
-    `section` picks a sub-mapping (e.g. ("album", "fit"))."""
-    raw = settings.anchored(stage, settings.stage_dict(config, stage, subject), ROOT)
+def resolved(stage, who=None, section=None):
+    """The stage's merged config (defaults <- profile <- subject <- variant) for `who` =
+    (subject, variant) or None (the global section), its paths made absolute; `section` picks a
+    sub-mapping (e.g. ("album", "fit"))."""
+    raw = settings.anchored(stage, settings.stage_dict(config, stage, *(who or ())), ROOT)
     for key in section or ():
         raw = raw.get(key) or {}
     return raw
@@ -141,8 +144,7 @@ def stage_json(stage, subject=subject_of, section=None):
     """Param function: the stage's resolved config as JSON (untracked; see `digests`).
     When the recorded digest of the output differs, print what changed."""
     def _json(wildcards, output):
-        sub = subject(wildcards) if subject else None
-        raw = resolved(stage, sub, section)
+        raw = resolved(stage, subject(wildcards) if subject else None, section)
         _explain(stage, raw, output[0])
         return StageJSON(json.dumps(raw, sort_keys=True))
     return _json
@@ -153,9 +155,9 @@ def digests(*stages, subject=subject_of, sections=None, global_stages=()):
     are read without the subject's profile and overrides."""
     sections = sections or {}
     def _digests(wildcards):
-        sub = subject(wildcards) if subject else None
+        who = subject(wildcards) if subject else None
         return " ".join(
-            f"{s}:{_record(s, resolved(s, None if s in global_stages else sub, sections.get(s)))}" for s in stages
+            f"{s}:{_record(s, resolved(s, None if s in global_stages else who, sections.get(s)))}" for s in stages
         )
     return _digests
 
@@ -183,14 +185,14 @@ def _explain(stage, raw, output):
 
 # ---- prior sets (stage 1) ----
 
-def prior_set(subject):
-    """Name of the prior set a subject trains with (class word + prior/backend/body settings).
-    The body config is the global `body` section: the one rule prior_poses draws with."""
+def prior_set(subject, variant=None):
+    """Name of the prior set a subject (under a variant) trains with (class word + prior/backend/body
+    settings). The body config is the global `body` section: the one rule prior_poses draws with."""
     return prior_set_name(
-        settings.stage_config(config, "priors", subject),
-        settings.stage_config(config, "diffusion", subject),
+        settings.stage_config(config, "priors", subject, variant),
+        settings.stage_config(config, "diffusion", subject, variant),
         settings.subject_config(config, subject).class_word,
-        settings.stage_config(config, "controlbooth", subject).pose_conditioning,
+        settings.stage_config(config, "controlbooth", subject, variant).pose_conditioning,
         settings.stage_config(config, "body"),
     )
 
@@ -203,21 +205,28 @@ def _album_folders():
     return [p.name for p in sorted(data.iterdir()) if (p / "images").is_dir() and p.name not in CONFIGURED and settings.SAFE_NAME.match(p.name)]
 
 
-# prior set name -> the first subject that uses it (its resolved settings define the set)
+VARIANTS = settings.variant_names(config)
+
+# prior set name -> the first (subject, variant) that uses it (its resolved settings define the set)
 PRIOR_SETS = {}
-for _subject in [*(config.get("subjects") or {}), *_album_folders()]:
-    PRIOR_SETS.setdefault(prior_set(_subject), _subject)
+for _subject in config.get("subjects") or {}:
+    for _variant in (None, *VARIANTS):
+        PRIOR_SETS.setdefault(prior_set(_subject, _variant), (_subject, _variant))
+for _subject in _album_folders():
+    PRIOR_SETS.setdefault(prior_set(_subject), (_subject, None))
 
 
 def subject_priors(wildcards):
-    if settings.stage_config(config, "controlbooth", wildcards.subject).lambda_cppl <= 0:
+    subject, variant = subject_of(wildcards)
+    if settings.stage_config(config, "controlbooth", subject, variant).lambda_cppl <= 0:
         return []
-    name = prior_set(wildcards.subject)
-    PRIOR_SETS.setdefault(name, wildcards.subject)
+    name = prior_set(subject, variant)
+    PRIOR_SETS.setdefault(name, (subject, variant))
     return [f"priors/{name}"]
 
 
 def prior_subject(wildcards):
+    """(subject, variant) whose settings define the prior set."""
     if wildcards.prior_set not in PRIOR_SETS:
         raise WorkflowError(
             f"priors/{wildcards.prior_set}: this prior set belongs to no subject's current settings "
@@ -230,15 +239,15 @@ def prior_subject(wildcards):
 def prior_pose_maps(wildcards):
     """The skeleton-map folder: the prior_poses output (priors.poses: body, n = num_images,
     size = resolution, seed = seed) or the user's folder (relative to results/)."""
-    cfg = settings.stage_config(config, "priors", prior_subject(wildcards))
+    cfg = settings.stage_config(config, "priors", *prior_subject(wildcards))
     return body_poses_folder(cfg) if cfg.poses == BODY_POSES else cfg.poses
 
 
 # ---- synthetic albums and benchmark sets ----
 
 def synth_subject(wildcards):
-    """The subject named like synthetic album {name} (its profile/overrides apply), else None."""
-    return wildcards.name if wildcards.name in CONFIGURED else None
+    """The subject named like synthetic album {name} (its profile/overrides apply), else none."""
+    return (wildcards.name, None) if wildcards.name in CONFIGURED else None
 
 
 def bench_subjects(wildcards):
@@ -252,7 +261,7 @@ def bench_subjects(wildcards):
 
 def _tryon_section(wildcards):
     """The `tryon` section with only this edit: adding or changing another edit reruns nothing."""
-    section = resolved("tryon", wildcards.subject)
+    section = resolved("tryon", subject_of(wildcards))
     edits = section.get("edits") or {}
     if wildcards.edit not in edits:
         raise WorkflowError(f"tryon.edits: no edit {wildcards.edit!r} (known: {', '.join(sorted(edits)) or 'none'})")
@@ -260,6 +269,7 @@ def _tryon_section(wildcards):
 
 
 def tryon_json(wildcards, output):
+    """The edit's config as JSON (untracked; `tryon_digest` is tracked)."""
     return StageJSON(json.dumps(_tryon_section(wildcards), sort_keys=True))
 
 
@@ -267,3 +277,46 @@ def tryon_digest(wildcards):
     """Tracked: this edit's settings and those of the stages the edit reads."""
     others = digests("boothavatar", "nerf", "body", "diffusion", "render")(wildcards)
     return f"tryon:{settings.digest(_tryon_section(wildcards))} {others}"
+
+
+# ---- ablation variants, evaluation, tables ----
+
+def routed(stage):
+    """Input function: `stage`'s output for the wildcards' subject under their variant (the
+    default output when the variant leaves that stage and everything upstream alone)."""
+    return lambda wc: variant_plan.stage_path(config, stage, wc.subject, wc.variant)
+
+
+def variant_routes(wildcards):
+    return json.dumps({st: variant_plan.stage_path(config, st, wildcards.subject, wildcards.variant) for st in variant_plan.STAGES})
+
+
+def avatar_report(folder, subcategory="{subject}"):
+    """The finished avatar's folder, with its summary, loss curves and turntable in the report (the
+    caption path is relative to the rule files)."""
+    return report(directory(folder), patterns=["{name,summary|loss_curves}.png", "{name,turntable}.mp4"],
+                  caption="../report/summary.rst", category="Avatar", subcategory=subcategory, labels={"file": "{name}"})
+
+
+def table_subjects(wildcards):
+    """A tables/<set> target's subjects: a bench.sets name, or one subject."""
+    sets = settings.bench_config(config).sets
+    if wildcards.table_set in sets:
+        return sets[wildcards.table_set]
+    if wildcards.table_set in CONFIGURED:
+        return [wildcards.table_set]
+    raise WorkflowError(f"tables/{wildcards.table_set}: neither a set under bench.sets nor a subject; "
+                        f"known sets: {sorted(sets)}")
+
+
+def table_inputs(wildcards):
+    return [f"variants/{v}/{s}.json" for v in settings.table_variants(config) for s in table_subjects(wildcards)]
+
+
+def stage_runs(wildcards):
+    plan = variant_plan.plan(config, tuple(table_subjects(wildcards)), settings.table_variants(config))
+    return json.dumps([plan[k] for k in ("stage_runs_shared", "stage_runs_unshared")])
+
+
+def table_backends(wildcards):
+    return json.dumps({s: settings.stage_config(config, "diffusion", s).base_model for s in table_subjects(wildcards)})

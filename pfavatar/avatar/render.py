@@ -38,23 +38,19 @@ class RenderOutputsConfig:
     mesh: bool = True  # write avatar.glb (marching cubes with vertex colours)
     evaluate: bool = True  # evaluation.json against the album's GT views (synthetic albums)
     evaluate_body_init: bool = True  # also score the body-only initialisation (the untrained field), for comparison
-    metrics: tuple[str, ...] = ()  # extra learned metrics (lpips, clip_i, dino: need local weights, see pfavatar.evaluate)
-
-
-
-
-
-
-
-
 
 
 def load_avatar(folder: Path, body_cfg):
     """(field, occupancy, body) of a `boothavatar/<subject>` (or `avatar/<subject>`) folder: the
     NeRF and the fitted canonical body it lives in."""
     field, occupancy = load_field(Path(folder) / "avatar.safetensors")
-    fitted = json.loads((Path(folder) / "avatar.json").read_text())["extra"]["body"]
-    return field, occupancy, body_model(body_cfg).build(fitted["shape"], CanonicalPose(**fitted["canonical"]))
+    return field, occupancy, avatar_body(Path(folder) / "avatar.json", body_cfg)
+
+
+def avatar_body(avatar_json: Path, body_cfg):
+    """The avatar's canonical body (shape and canonical pose recorded in avatar.json)."""
+    fitted = json.loads(Path(avatar_json).read_text())["extra"]["body"]
+    return body_model(body_cfg).build(fitted["shape"], CanonicalPose(**fitted["canonical"]))
 
 
 def write_avatar_files(folder: Path, field, occupancy, cams: list[Camera], cfg: RenderOutputsConfig, nerf_cfg) -> list[dict]:

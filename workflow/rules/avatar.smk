@@ -56,7 +56,7 @@ rule boothavatar:
         "python -m pfavatar.entry.boothavatar --params {params.cfg:q} --nerf {params.nerf:q} --body {params.body:q}"
         " --backend {params.backend:q} --samples {input.prep}/samples.json --fit {input.bodyfit}/fit.json"
         " --controlbooth {input.controlbooth}"
-        " --data-root . --work work/boothavatar/{wildcards.subject} --threads {threads}"
+        " --data-root . --work work/{output} --threads {threads}"
         " --out {output} --log {log}"
 
 
@@ -68,7 +68,7 @@ rule render:
         controlbooth="controlbooth/{subject}",
         album=synth_album,
     output:
-        directory("avatar/{subject}"),
+        avatar_report("avatar/{subject}"),
     params:
         cfg=stage_json("render"),
         nerf=stage_json("nerf"),

@@ -16,8 +16,8 @@ rule priors:
         cfg=stage_json("priors", subject=prior_subject),
         backend=stage_json("diffusion", subject=prior_subject),
         digest=digests("priors", "diffusion", subject=prior_subject),
-        class_word=lambda wc: settings.subject_config(config, prior_subject(wc)).class_word,
-        pose=lambda wc: str(settings.stage_config(config, "controlbooth", prior_subject(wc)).pose_conditioning).lower(),
+        class_word=lambda wc: settings.subject_config(config, prior_subject(wc)[0]).class_word,
+        pose=lambda wc: str(settings.stage_config(config, "controlbooth", *prior_subject(wc)).pose_conditioning).lower(),
     conda:
         "../../envs/pfavatar.yaml"
     log:
@@ -39,7 +39,8 @@ rule controlbooth:
         prep="prep/{subject}",
         priors=subject_priors,
     output:
-        directory("controlbooth/{subject}"),
+        report(directory("controlbooth/{subject}"), patterns=["{name,samples}.png"], caption="../report/samples.rst",
+               category="ControlBooth", subcategory="{subject}"),
     params:
         cfg=stage_json("controlbooth"),
         backend=stage_json("diffusion"),
@@ -59,4 +60,4 @@ rule controlbooth:
     shell:
         "python -m pfavatar.entry.controlbooth --params {params.cfg:q} --backend {params.backend:q}"
         " --samples {input.prep}/samples.json --body {params.body:q} {params.priors} --data-root ."
-        " --work work/controlbooth/{wildcards.subject} --threads {threads} --out {output} --log {log}"
+        " --work work/{output} --threads {threads} --out {output} --log {log}"
