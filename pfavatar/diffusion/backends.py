@@ -1,8 +1,9 @@
 """Diffusion backends: the base model (UNet, VAE, text encoder, tokenizer, scheduler) and the
-OpenPose ControlNet, from a hub id, a local diffusers folder, or the built-in `tiny` backend.
+OpenPose ControlNet, from a hub id, a local diffusers folder, or a built-in random backend
+(`tiny`: test sizes; `random-sd15`: the real SD 1.5 architectures).
 
 Every source goes through one loading path (`from_pretrained` on a folder or hub id), so the
-tiny models the demo and the tests use exercise exactly the code a user's SD 1.5 folder takes.
+random models the demo and the tests use exercise exactly the code a user's SD 1.5 folder takes.
 Loading is offline (`local_files_only`) whenever HF_HUB_OFFLINE is set or the source is a
 local folder; a missing or incomplete model is a PfavatarError naming the config key to set.
 """
@@ -19,11 +20,11 @@ from typing import Iterator, Literal
 
 import torch
 
+from pfavatar.diffusion import builtin
 from pfavatar.errors import ConfigError, PfavatarError
 
 log = logging.getLogger(__name__)
 
-TINY = "tiny"
 HUB_ID = re.compile(r"^[A-Za-z0-9][\w.-]*/[\w.-]+$")
 
 
@@ -31,13 +32,13 @@ HUB_ID = re.compile(r"^[A-Za-z0-9][\w.-]*/[\w.-]+$")
 class DiffusionConfig:
     """Which diffusion weights to use and on what device; shared by priors, ControlBooth and SDS."""
 
-    base_model: str = "stable-diffusion-v1-5/stable-diffusion-v1-5"  # hub id, local diffusers folder, or "tiny"
-    controlnet: str = "lllyasviel/control_v11p_sd15_openpose"  # hub id, local diffusers folder, or "tiny"
+    base_model: str = "stable-diffusion-v1-5/stable-diffusion-v1-5"  # hub id, local diffusers folder, "tiny" or "random-sd15"
+    controlnet: str = "lllyasviel/control_v11p_sd15_openpose"  # hub id, local diffusers folder, "tiny" or "random-sd15"
     revision: str = ""  # hub revision of both models ("" = default branch)
     variant: str = ""  # weight file variant, e.g. "fp16" ("" = the full-precision files)
     device: str = "auto"  # "auto" (cuda when available, else cpu), "cpu", "cuda" or "cuda:N"
     mixed_precision: Literal["auto", "no", "bf16", "fp16"] = "auto"  # "auto": bf16 on CUDA, fp32 on CPU
-    tiny_cache: str = "cache/diffusion"  # where the tiny backend is built, relative to results/
+    tiny_cache: str = "cache/diffusion"  # where the built-in random backends are built, relative to results/
 
     def __post_init__(self):
         if not re.fullmatch(r"auto|cpu|cuda(:\d+)?", self.device):
@@ -80,11 +81,9 @@ def autocast(device: torch.device, dtype: torch.dtype | None):
 
 
 def resolve_source(value: str, key: str, cfg: DiffusionConfig, root: Path | None = None) -> tuple[str, bool]:
-    """Config value -> (path or hub id, local_files_only). Builds the tiny backend on demand."""
-    if value == TINY:
-        from pfavatar.diffusion.tiny import build_tiny
-
-        base, controlnet = build_tiny(Path(cfg.tiny_cache))
+    """Config value -> (path or hub id, local_files_only). Builds a built-in backend on demand."""
+    if value in builtin.by_name():
+        base, controlnet = builtin.build(builtin.by_name()[value], Path(cfg.tiny_cache))
         return str(base if key == "diffusion.base_model" else controlnet), True
     path = Path(value).expanduser()
     if not path.is_absolute() and root is not None and (root / path).exists():
@@ -96,7 +95,7 @@ def resolve_source(value: str, key: str, cfg: DiffusionConfig, root: Path | None
         return value, offline
     raise ConfigError(
         f"{key}: model folder {value!r} not found. Set {key} to a local diffusers folder "
-        f"(with model_index.json / config.json), a hub id, or \"tiny\" for the built-in test model"
+        f"(with model_index.json / config.json), a hub id, or \"tiny\" / \"random-sd15\" for a built-in random model"
     )
 
 
@@ -121,7 +120,7 @@ def _load(cls, source: str, local: bool, key: str, cfg: DiffusionConfig, subfold
         first = str(exc).strip().splitlines()[0][:300] if str(exc).strip() else type(exc).__name__
         raise PfavatarError(
             f"{key}: cannot load {cls.__name__} from {where!r} ({hint}: {first}). "
-            f"Set {key} to a local diffusers folder or a cached hub id (or \"tiny\")"
+            f"Set {key} to a local diffusers folder or a cached hub id (or \"tiny\" / \"random-sd15\")"
         ) from None
 
 
