@@ -1,4 +1,4 @@
-"""Seconds per 3D-SDS iteration with the real SD 1.5-size networks (random weights from configs).
+"""Seconds per 3D-SDS iteration with the real SD 1.5-size networks (random weights from the random-sd15 backend's configs).
 
 One iteration = render the canonical NeRF at the schedule's resolution (when pfavatar.nerf is
 importable), upsample to the UNet resolution, VAE-encode (differentiable), ControlNet + UNet on
@@ -22,23 +22,12 @@ from diffusers import AutoencoderKL, ControlNetModel, UNet2DConditionModel
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from pfavatar.avatar.sds import sds_loss  # noqa: E402
-
-SD15_UNET = dict(
-    sample_size=64, in_channels=4, out_channels=4, layers_per_block=2,
-    block_out_channels=(320, 640, 1280, 1280), cross_attention_dim=768, attention_head_dim=8,
-    down_block_types=("CrossAttnDownBlock2D", "CrossAttnDownBlock2D", "CrossAttnDownBlock2D", "DownBlock2D"),
-    up_block_types=("UpBlock2D", "CrossAttnUpBlock2D", "CrossAttnUpBlock2D", "CrossAttnUpBlock2D"),
-)
-SD15_VAE = dict(
-    in_channels=3, out_channels=3, latent_channels=4, block_out_channels=(128, 256, 512, 512), layers_per_block=2,
-    down_block_types=("DownEncoderBlock2D",) * 4, up_block_types=("UpDecoderBlock2D",) * 4, sample_size=512,
-)
-
+from pfavatar.diffusion.random_sd15 import UNET, VAE  # noqa: E402
 
 def build(device, dtype):
-    unet = UNet2DConditionModel(**SD15_UNET)
+    unet = UNet2DConditionModel(**UNET)
     control = ControlNetModel.from_unet(unet)
-    vae = AutoencoderKL(**SD15_VAE)
+    vae = AutoencoderKL(**VAE)
     for m in (unet, control, vae):
         m.requires_grad_(False).to(device).eval()
         if dtype != torch.float32:

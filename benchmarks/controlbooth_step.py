@@ -1,7 +1,8 @@
 """Benchmark: one ControlBooth training step with the real SD 1.5-size networks (random weights).
 
-The UNet, OpenPose ControlNet, VAE and CLIP text encoder are built from SD 1.5's configs
-(written below; nothing is downloaded): the compute is that of the real model. One step is
+The UNet, OpenPose ControlNet, VAE and CLIP text encoder are the `random-sd15` backend's (SD 1.5's
+configs, random weights, built once into --cache; nothing is downloaded): the compute is that
+of the real model. One step is
 1 album + 1 prior sample, LoRA rank 16 on UNet and text encoder, cached VAE latents (the VAE
 only encodes the fixed images once). bf16 autocast on CUDA; fp32 on CPU at a small resolution.
 Also times one classifier-free-guided UNet + ControlNet forward (prior generation, sample
@@ -16,7 +17,6 @@ from __future__ import annotations
 import argparse
 import resource
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -24,63 +24,11 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from pfavatar.diffusion.backends import Components, DiffusionConfig  # noqa: E402
+from pfavatar.diffusion.backends import DiffusionConfig, load_components  # noqa: E402
 from pfavatar.diffusion.controlbooth import ControlBooth, ControlBoothConfig  # noqa: E402
 from pfavatar.diffusion.data import TupleSet  # noqa: E402
 from pfavatar.diffusion.guidance import GuidanceModel  # noqa: E402
 from pfavatar.diffusion.priors import PriorsConfig  # noqa: E402
-from pfavatar.diffusion.tiny import write_vocab  # noqa: E402
-
-SD15_BLOCKS = dict(
-    down_block_types=("CrossAttnDownBlock2D", "CrossAttnDownBlock2D", "CrossAttnDownBlock2D", "DownBlock2D"),
-    block_out_channels=(320, 640, 1280, 1280),
-    layers_per_block=2,
-    attention_head_dim=8,
-    cross_attention_dim=768,
-    norm_num_groups=32,
-    norm_eps=1e-5,
-    act_fn="silu",
-    downsample_padding=1,
-    flip_sin_to_cos=True,
-    freq_shift=0,
-)
-SD15_UNET = dict(
-    sample_size=64, in_channels=4, out_channels=4, center_input_sample=False, mid_block_scale_factor=1,
-    up_block_types=("UpBlock2D", "CrossAttnUpBlock2D", "CrossAttnUpBlock2D", "CrossAttnUpBlock2D"), **SD15_BLOCKS,
-)
-SD15_CONTROLNET = dict(
-    in_channels=4, conditioning_embedding_out_channels=(16, 32, 96, 256), controlnet_conditioning_channel_order="rgb",
-    **SD15_BLOCKS,
-)
-SD15_VAE = dict(
-    in_channels=3, out_channels=3, latent_channels=4, layers_per_block=2, sample_size=512, norm_num_groups=32,
-    block_out_channels=(128, 256, 512, 512), act_fn="silu",
-    down_block_types=("DownEncoderBlock2D",) * 4, up_block_types=("UpDecoderBlock2D",) * 4,
-)
-SD15_TEXT = dict(
-    vocab_size=49408, hidden_size=768, intermediate_size=3072, num_hidden_layers=12, num_attention_heads=12,
-    max_position_embeddings=77, hidden_act="quick_gelu", projection_dim=768, bos_token_id=0, eos_token_id=2, pad_token_id=1,
-)
-SD15_SCHEDULER = dict(beta_start=0.00085, beta_end=0.012, beta_schedule="scaled_linear", num_train_timesteps=1000)
-
-
-def build_sd15() -> Components:
-    from diffusers import AutoencoderKL, ControlNetModel, DDPMScheduler, UNet2DConditionModel
-    from transformers import CLIPTextConfig, CLIPTextModel, CLIPTokenizer
-
-    with tempfile.TemporaryDirectory() as d:
-        write_vocab(Path(d))
-        tokenizer = CLIPTokenizer.from_pretrained(d, model_max_length=77)
-    torch.manual_seed(0)
-    comps = Components(
-        unet=UNet2DConditionModel(**SD15_UNET), vae=AutoencoderKL(**SD15_VAE),
-        text_encoder=CLIPTextModel(CLIPTextConfig(**SD15_TEXT)), tokenizer=tokenizer,
-        noise_scheduler=DDPMScheduler(**SD15_SCHEDULER), controlnet=ControlNetModel(**SD15_CONTROLNET),
-        sources={"benchmark": "sd15-random"},
-    )
-    for m in (comps.unet, comps.vae, comps.text_encoder, comps.controlnet):
-        m.requires_grad_(False).eval()
-    return comps
 
 
 def fake_tuples(n: int, res: int, kind: str) -> TupleSet:
@@ -104,10 +52,11 @@ def main() -> None:
     p.add_argument("--steps", type=int, default=0, help="timed steps (0: 20 on CUDA, 2 on CPU)")
     p.add_argument("--gradient-checkpointing", action="store_true")
     p.add_argument("--threads", type=int, default=0)
+    p.add_argument("--cache", default="results/cache/diffusion", help="where the random-sd15 backend is built once")
     args = p.parse_args()
     if args.threads:
         torch.set_num_threads(args.threads)
-    backend = DiffusionConfig(base_model="benchmark", controlnet="benchmark", device=args.device)
+    backend = DiffusionConfig(base_model="random-sd15", controlnet="random-sd15", device=args.device, tiny_cache=args.cache)
     cuda = torch.cuda.is_available() and args.device in ("auto", "cuda")
     res = args.resolution or (512 if cuda else 128)
     steps = args.steps or (20 if cuda else 2)
@@ -115,8 +64,8 @@ def main() -> None:
     cfg = ControlBoothConfig(resolution=res, max_steps=steps + 2, checkpoint_every=0,
                              gradient_checkpointing=args.gradient_checkpointing)
     t0 = time.time()
-    comps = build_sd15()
-    print(f"built SD 1.5-size networks in {time.time() - t0:.1f} s "
+    comps = load_components(backend)
+    print(f"loaded SD 1.5-size networks in {time.time() - t0:.1f} s "
           f"(UNet {sum(p.numel() for p in comps.unet.parameters()) / 1e6:.0f} M, "
           f"ControlNet {sum(p.numel() for p in comps.controlnet.parameters()) / 1e6:.0f} M, "
           f"text {sum(p.numel() for p in comps.text_encoder.parameters()) / 1e6:.0f} M params)")

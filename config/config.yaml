@@ -36,6 +36,10 @@ subjects:
     class_word: woman
     profile: demo
     overrides: {synth: {gender: 0.7, shape: {age: 0.75, weight: 0.7, height: 0.2}, pattern: stripes, framing: [0.3, 0.2, 0.2, 0.3], occluder_probability: 0.15}}
+  realsize:                         # the chain at SD 1.5 size (random weights) on CPU: CI's slow step runs avatar/realsize
+    album: "{results}/data/synth/realsize/images"
+    class_word: woman
+    profile: realsize_smoke
 
 paths:
   results: results                # where every output goes (relative to the repository root, or absolute)
@@ -58,6 +62,20 @@ profiles:
       album: {rays_per_step: 512, fit: {global_iters: 40, pose_iters: 100, refine_iters: 80}}
       geo: {num_points: 8000, batch: 1024}
     controlbooth: {max_steps: 100, resolution: 64, learning_rate: 1.0e-3, text_encoder_lr: 1.0e-3, sample_steps: 10, checkpoint_every: 50}
+  realsize_smoke:                   # the real SD 1.5 / OpenPose ControlNet architectures (random weights) at minimum settings: every dtype, device and shape path of real use, on CPU
+    synth: {n_photos: 4, gender: 1.0, framing: [1.0, 0.0, 0.0, 0.0], occluder_probability: 0.0, supersample: 1, texture_size: 512, gt_size: 128}
+    crops: {size: 128}
+    diffusion: {base_model: random-sd15, controlnet: random-sd15, mixed_precision: bf16}  # bf16 autocast: the GPU's mixed-precision path
+    priors: {num_images: 2, resolution: 64, steps: 2, batch_size: 2}
+    controlbooth: {max_steps: 2, resolution: 64, gradient_checkpointing: true, checkpoint_every: 1, sample_steps: 2, sample_views: [front]}
+    nerf:
+      field: {hash_grid: {n_levels: 8, log2_table_size: 14, max_resolution: 256}, hidden_dim: 32, mesh_prior: {shell_width: 0.003, grid_resolution: 64}}
+      export: {turntable_frames: 4, turntable_size: 64, mesh_resolution: 64}
+    boothavatar:
+      train: {steps: 3, resolution: {kind: step, points: [[0.0, 32], [0.5, 64]]}, unet_resolution: 64, checkpoint_every: 2, validate_every: 2, validation_size: 32, log_every: 1}
+      album: {rays_per_step: 256, fit: {global_iters: 10, pose_iters: 10, refine_iters: 10, refine_rounds: 1}}
+      geo: {num_points: 2000, batch: 512}
+    render: {view_size: 128, evaluate_body_init: false}
 
 # ---- stage 1 preprocessing ----
 ingest:

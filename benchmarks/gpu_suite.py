@@ -1,0 +1,238 @@
+"""GPU suite: the real-size cost of every diffusion stage (random-sd15 backend) against the targets.
+
+One run (about 5 minutes on one H100, most of it building the backend the first time) measures,
+through the product's own classes and the `random-sd15` backend loaded from its cache folder:
+ControlBooth steps at 512 px (LoRA and full fine-tune, with and without gradient checkpointing),
+prior sampling (the priors stage's own `generate_priors`), BoothAvatar steps (3D-SDS + L_geo,
+`BoothAvatar.train_step`) at each resolution of the default schedule with the VAE encoder's
+share, and the NeRF renderer (pure torch and tiny-cuda-nn when importable). It prints one table
+with each stage's wall time extrapolated to the default config against the targets:
+ControlBooth <= 90 s and <= 16 GB, priors (200 images) <= 60 s, BoothAvatar <= 15 min.
+
+    python benchmarks/gpu_suite.py                    # CUDA (or CPU, slowly) at real size
+    python benchmarks/gpu_suite.py --smoke            # tiny backend, tiny sizes: any CPU, seconds
+    python benchmarks/gpu_suite.py --cache DIR --json out.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import json
+import resource
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from benchmarks.controlbooth_step import fake_tuples, sync  # noqa: E402
+from pfavatar.avatar.schedules import ScheduleConfig, int_at  # noqa: E402
+from pfavatar.avatar.trainer import BoothAvatar, BoothAvatarConfig, TrainConfig, init_field  # noqa: E402
+from pfavatar.diffusion.backends import DiffusionConfig, device_of, load_components  # noqa: E402
+from pfavatar.diffusion.controlbooth import ControlBooth, ControlBoothConfig  # noqa: E402
+from pfavatar.diffusion.guidance import GuidanceModel  # noqa: E402
+from pfavatar.diffusion.priors import PriorsConfig, generate_priors  # noqa: E402
+from pfavatar.nerf.config import FieldConfig, HashGridConfig, NerfConfig, OccupancyConfig, RenderConfig  # noqa: E402
+from pfavatar.nerf.occupancy import OccupancyGrid  # noqa: E402
+from pfavatar.nerf.render import render  # noqa: E402
+
+TARGETS = {"controlbooth_s": 90.0, "controlbooth_gb": 16.0, "priors_s": 60.0, "boothavatar_s": 15 * 60.0}
+
+
+@dataclass(frozen=True)
+class Plan:
+    """Sizes and counts of one suite run."""
+
+    backend: str
+    resolution: int  # ControlBooth and prior images (px)
+    steps: int  # timed steps per measurement (after one warm-up)
+    prior_batches: int  # timed prior batches (after one that includes loading)
+    prior_steps: int  # sampler steps per prior image
+    sds: TrainConfig  # BoothAvatar schedule measured (resolution points, UNet side)
+    nerf: NerfConfig
+
+
+REAL = Plan("random-sd15", 512, 5, 1, PriorsConfig().steps, TrainConfig(), NerfConfig())
+SMOKE = Plan(
+    "tiny", 32, 1, 1, 2,
+    TrainConfig(steps=8, resolution=ScheduleConfig("step", ((0.0, 16.0), (0.5, 32.0))), unet_resolution=32),
+    NerfConfig(field=FieldConfig(hash_grid=HashGridConfig(n_levels=4, log2_table_size=12, max_resolution=64), hidden_dim=16),
+               occupancy=OccupancyConfig(resolution=16, warmup_steps=0), render=RenderConfig(step_size=0.05, max_steps=64)),
+)
+
+
+def measure(fn, n: int, device: torch.device) -> tuple[float, float | None]:
+    """(seconds per call over n calls after one warm-up, peak GPU GiB over all of them or None)."""
+    if device.type == "cuda":
+        torch.cuda.empty_cache()
+        torch.cuda.reset_peak_memory_stats()
+    fn()
+    sync(device)
+    t = time.perf_counter()
+    for _ in range(n):
+        fn()
+    sync(device)
+    s = (time.perf_counter() - t) / n
+    return s, torch.cuda.max_memory_allocated() / 2**30 if device.type == "cuda" else None
+
+
+def release(device: torch.device) -> None:
+    gc.collect()
+    if device.type == "cuda":
+        torch.cuda.empty_cache()
+
+
+def controlbooth_rows(plan: Plan, backend: DiffusionConfig) -> list[dict]:
+    default = ControlBoothConfig()
+    rows = []
+    for finetune in ("lora", "full"):
+        for checkpointing in (False, True):
+            cfg = ControlBoothConfig(resolution=plan.resolution, finetune=finetune, gradient_checkpointing=checkpointing,
+                                     checkpoint_every=0, learning_rate=default.learning_rate if finetune == "lora" else 2e-6)
+            tr = ControlBooth(cfg, backend, fake_tuples(1, plan.resolution, "photo"), fake_tuples(1, plan.resolution, "prior"))
+            s, peak = measure(tr.train_step, plan.steps, tr.device)
+            is_default = finetune == default.finetune and checkpointing == default.gradient_checkpointing
+            rows.append(dict(
+                stage="controlbooth", setting=f"{finetune}, checkpointing {'on' if checkpointing else 'off'}, {plan.resolution} px",
+                rate=f"{s:.3f} s/step", peak_gb=peak, wall_s=default.max_steps * s,
+                target=f"<= {TARGETS['controlbooth_s']:.0f} s, <= {TARGETS['controlbooth_gb']:.0f} GB" if is_default else "",
+                ok=(default.max_steps * s <= TARGETS["controlbooth_s"] and (peak or 0) <= TARGETS["controlbooth_gb"])
+                if is_default else None,
+            ))
+            del tr
+            release(device_of(backend))
+    return rows
+
+
+def priors_row(plan: Plan, backend: DiffusionConfig, body, work: Path) -> dict:
+    """Time generate_priors on 1 and on 1 + prior_batches batches: the difference is sampling alone."""
+    from pfavatar.body.prior_poses import write_prior_poses
+
+    default = PriorsConfig()
+    poses = work / "poses"
+    write_prior_poses(poses, body, default.batch_size, plan.resolution, seed=0)
+    times = []
+    for batches in (1, 1 + plan.prior_batches):
+        cfg = replace(default, num_images=batches * default.batch_size, resolution=plan.resolution, steps=plan.prior_steps)
+        sync(device_of(backend))
+        t = time.perf_counter()
+        generate_priors(cfg, backend, "woman", True, work / f"priors_{batches}", poses_dir=poses)
+        sync(device_of(backend))
+        times.append(time.perf_counter() - t)
+        release(device_of(backend))
+    batch_s = (times[1] - times[0]) / plan.prior_batches
+    ips = default.batch_size / batch_s
+    load_s = max(0.0, times[0] - batch_s)
+    wall = load_s + default.num_images / ips * default.steps / plan.prior_steps
+    return dict(stage="priors", setting=f"batch {default.batch_size}, {plan.prior_steps} steps, {plan.resolution} px",
+                rate=f"{ips:.2f} images/s", peak_gb=None, wall_s=wall, target=f"<= {TARGETS['priors_s']:.0f} s",
+                ok=wall <= TARGETS["priors_s"], load_s=load_s)
+
+
+def boothavatar_rows(plan: Plan, backend: DiffusionConfig, body) -> list[dict]:
+    """BoothAvatar.train_step (render, VAE encode, ControlNet + UNet with CFG, SDS, L_geo; no album
+    term) at each resolution of the schedule, and the VAE encoder's forward + backward alone."""
+    gm = GuidanceModel.load(backend)
+    default = BoothAvatarConfig()
+    cfg = replace(default, train=plan.sds, album=replace(default.album, enabled=False))
+    tr = BoothAvatar(cfg, plan.nerf, body, guidance=gm, class_word="woman")
+    total = default.train.steps
+    counts: dict[int, int] = {}  # steps at each render resolution: the plan's schedule over the default step count
+    for step in range(total):
+        r = int_at(plan.sds.resolution, step, total)
+        counts[r] = counts.get(r, 0) + 1
+    size = plan.sds.unet_resolution
+
+    def vae_pass():
+        img = torch.rand(1, 3, size, size, device=gm.device, requires_grad=True)
+        gm.encode_images(img).sum().backward()
+
+    vae_s, _ = measure(vae_pass, plan.steps, gm.device)
+    rows, wall = [], 0.0
+    for res, n in sorted(counts.items()):
+        step = next(s for s in range(total) if int_at(plan.sds.resolution, s, total) == res)
+        s, peak = measure(lambda: tr.train_step(step, total), plan.steps, gm.device)
+        wall += n * s
+        rows.append(dict(stage="boothavatar", setting=f"render {res} px -> UNet {size} px, {n} steps",
+                         rate=f"{s:.3f} s/step (VAE enc fwd+bwd {vae_s / s:.0%})", peak_gb=peak,
+                         wall_s=n * s, target="", ok=None, vae_s=vae_s, step_s=s))
+    rows.append(dict(stage="boothavatar", setting=f"whole schedule, {total} steps", rate="", peak_gb=None,
+                     wall_s=wall, target=f"<= {TARGETS['boothavatar_s'] / 60:.0f} min", ok=wall <= TARGETS["boothavatar_s"]))
+    del tr, gm
+    release(device_of(backend))
+    return rows
+
+
+def nerf_rows(plan: Plan, body, device: torch.device) -> list[dict]:
+    """Rays/s of a differentiable render (forward + backward) of the body-initialised field."""
+    from pfavatar.body.camera import Camera
+    from pfavatar.nerf import hashgrid
+
+    backends = ["torch"] + (["tcnn"] if device.type == "cuda" and hashgrid._tcnn is not None else [])
+    res = plan.resolution
+    rows = []
+    for name in backends:
+        cfg = replace(plan.nerf, field=replace(plan.nerf.field, hash_grid=replace(plan.nerf.field.hash_grid, backend=name)))
+        field = init_field(cfg, body).to(device)
+        occ = OccupancyGrid(cfg.occupancy, field=field).to(device)
+        occ.update(field)
+        cam = Camera.orbit(20.0, 5.0, 3.0, 40.0, res, res, target=(0.0, 0.85, 0.0))
+        bg = torch.ones(3, device=device)
+
+        def step():
+            render(field, occ, cam, bg_color=bg, cfg=cfg.render)["rgb"].mean().backward()
+
+        s, peak = measure(step, plan.steps, device)
+        rows.append(dict(stage="nerf render", setting=f"{name}, {res} x {res} px, forward + backward",
+                         rate=f"{res * res / s:,.0f} rays/s", peak_gb=peak, wall_s=None, target="", ok=None))
+    return rows
+
+
+def table(rows: list[dict]) -> str:
+    head = ["stage", "setting", "measured", "peak GB", "default config", "target", "ok"]
+    cells = [[r["stage"], r["setting"], r["rate"], f"{r['peak_gb']:.2f}" if r["peak_gb"] is not None else "-",
+              f"{r['wall_s']:.0f} s" if r["wall_s"] is not None else "-", r["target"] or "-",
+              {True: "yes", False: "NO", None: "-"}[r["ok"]]] for r in rows]
+    widths = [max(len(c[i]) for c in [head, *cells]) for i in range(len(head))]
+    line = lambda c: "| " + " | ".join(x.ljust(w) for x, w in zip(c, widths)) + " |"  # noqa: E731
+    return "\n".join([line(head), "|" + "|".join("-" * (w + 2) for w in widths) + "|", *map(line, cells)])
+
+
+def main(argv=None) -> list[dict]:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--smoke", action="store_true", help="tiny backend and sizes (CPU, seconds): checks the suite runs")
+    p.add_argument("--device", default="auto")
+    p.add_argument("--cache", default="results/cache/diffusion", help="where the built-in backend is built once")
+    p.add_argument("--json", default="", help="also write the rows here")
+    args = p.parse_args(argv)
+    plan = SMOKE if args.smoke else REAL
+    backend = DiffusionConfig(base_model=plan.backend, controlnet=plan.backend, device=args.device, tiny_cache=args.cache)
+    device = device_of(backend)
+    from pfavatar.body.config import build_body
+
+    t0 = time.perf_counter()
+    load_components(backend)  # builds the backend into the cache once (minutes at real size)
+    release(device)
+    body = build_body()
+    print(f"device {torch.cuda.get_device_name(device) if device.type == 'cuda' else f'cpu ({torch.get_num_threads()} threads)'}, "
+          f"backend {plan.backend}, setup {time.perf_counter() - t0:.0f} s", flush=True)
+    rows = controlbooth_rows(plan, backend)
+    with tempfile.TemporaryDirectory() as work:
+        rows.append(priors_row(plan, backend, body, Path(work)))
+    rows += boothavatar_rows(plan, backend, body)
+    rows += nerf_rows(plan, body, device)
+    print(table(rows))
+    print(f"total {time.perf_counter() - t0:.0f} s; process peak RSS "
+          f"{resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20:.1f} GiB")
+    if args.json:
+        Path(args.json).write_text(json.dumps(rows, indent=1))
+    return rows
+
+
+if __name__ == "__main__":
+    main()
