@@ -59,7 +59,7 @@ class Plan:
 
 REAL = Plan("random-sd15", 512, 5, 1, PriorsConfig().steps, TrainConfig(), NerfConfig())
 SMOKE = Plan(
-    "tiny", 32, 1, 1, 2,
+    "tiny", 32, 1, 2, 2,
     TrainConfig(steps=8, resolution=ScheduleConfig("step", ((0.0, 16.0), (0.5, 32.0))), unet_resolution=32),
     NerfConfig(field=FieldConfig(hash_grid=HashGridConfig(n_levels=4, log2_table_size=12, max_resolution=64), hidden_dim=16),
                occupancy=OccupancyConfig(resolution=16, warmup_steps=0), render=RenderConfig(step_size=0.05, max_steps=64)),
@@ -110,24 +110,26 @@ def controlbooth_rows(plan: Plan, backend: DiffusionConfig) -> list[dict]:
 
 
 def priors_row(plan: Plan, backend: DiffusionConfig, body, work: Path) -> dict:
-    """Time generate_priors on 1 and on 1 + prior_batches batches: the difference is sampling alone."""
+    """generate_priors (the priors stage) on 1 and on 1 + prior_batches batches, after a warm-up
+    run: the difference is sampling alone, the rest loading."""
     from pfavatar.body.prior_poses import write_prior_poses
 
     default = PriorsConfig()
     poses = work / "poses"
     write_prior_poses(poses, body, default.batch_size, plan.resolution, seed=0)
     times = []
-    for batches in (1, 1 + plan.prior_batches):
-        cfg = replace(default, num_images=batches * default.batch_size, resolution=plan.resolution, steps=plan.prior_steps)
+    for run, batches in enumerate((1, 1, 1 + plan.prior_batches)):
+        cfg = replace(default, num_images=batches * default.batch_size, resolution=plan.resolution, steps=plan.prior_steps,
+                      poses=str(poses))
         sync(device_of(backend))
         t = time.perf_counter()
-        generate_priors(cfg, backend, "woman", True, work / f"priors_{batches}", poses_dir=poses)
+        generate_priors(cfg, backend, "woman", True, work / f"priors_{run}")
         sync(device_of(backend))
         times.append(time.perf_counter() - t)
         release(device_of(backend))
-    batch_s = (times[1] - times[0]) / plan.prior_batches
+    batch_s = (times[2] - times[1]) / plan.prior_batches
     ips = default.batch_size / batch_s
-    load_s = max(0.0, times[0] - batch_s)
+    load_s = max(0.0, times[1] - batch_s)
     wall = load_s + default.num_images / ips * default.steps / plan.prior_steps
     return dict(stage="priors", setting=f"batch {default.batch_size}, {plan.prior_steps} steps, {plan.resolution} px",
                 rate=f"{ips:.2f} images/s", peak_gb=None, wall_s=wall, target=f"<= {TARGETS['priors_s']:.0f} s",

@@ -20,11 +20,11 @@ def test_realsize_chain_runs_end_to_end(tmp_path):
     assert (cb / "samples.png").exists()  # the sample grid: the LoRA file loaded into a diffusers pipeline
     with safe_open(cb / "pytorch_lora_weights.safetensors", "pt") as f:
         shapes = {k: tuple(f.get_slice(k).get_shape()) for k in f.keys()}
-        trained = f.get_tensor("unet.up_blocks.3.attentions.2.transformer_blocks.0.attn2.to_v.lora_B.weight")
+        trained = f.get_tensor("unet.up_blocks.3.attentions.2.transformer_blocks.0.attn2.to_v.lora.up.weight")
     assert trained.abs().max() > 0  # zero-initialized: the gradient crossed the checkpointed blocks
     # SD 1.5's widths: rank-16 adapters on 320-channel attention and 768-wide text projections
-    assert shapes["unet.down_blocks.0.attentions.0.transformer_blocks.0.attn1.to_q.lora_A.weight"] == (16, 320)
-    assert shapes["text_encoder.text_model.encoder.layers.0.self_attn.q_proj.lora_A.weight"] == (16, 768)
+    assert shapes["unet.down_blocks.0.attentions.0.transformer_blocks.0.attn1.to_q.lora.down.weight"] == (16, 320)
+    assert shapes["text_encoder.encoder.layers.0.self_attn.q_proj.lora_linear_layer.down.weight"] == (16, 768)
     ba = json.loads((results / "boothavatar" / "realsize" / "manifest.json").read_text())
     assert ba["sds"] and ba["steps"] == 3 and ba["skipped_steps"] == 0
     history = json.loads((results / "boothavatar" / "realsize" / "history.json").read_text())
