@@ -166,7 +166,7 @@ class ControlBooth:
         if cfg.gradient_checkpointing:
             c.unet.enable_gradient_checkpointing()
             if cfg.train_text_encoder:
-                c.text_encoder.gradient_checkpointing_enable(gradient_checkpointing_kwargs={"use_reentrant": False})
+                c.text_encoder.activation_checkpointing_enable(activation_checkpointing_kwargs={"use_reentrant": False})
         c.unet.train()
         c.text_encoder.train(cfg.train_text_encoder)
         groups = [{"params": self._params("unet"), "lr": cfg.learning_rate}]
