@@ -1,13 +1,16 @@
 """GPU suite: the real-size cost of every diffusion stage (random-sd15 backend) against the targets.
 
-One run (about 5 minutes on one H100, most of it building the backend the first time) measures,
+One run (sized for at most 8 minutes on one H100, about 1.5 of them building the backend into the
+cache the first time; not yet run on a GPU) measures,
 through the product's own classes and the `random-sd15` backend loaded from its cache folder:
 ControlBooth steps at 512 px (LoRA and full fine-tune, with and without gradient checkpointing),
 prior sampling (the priors stage's own `generate_priors`), BoothAvatar steps (3D-SDS + L_geo,
 `BoothAvatar.train_step`) at each resolution of the default schedule with the VAE encoder's
 share, and the NeRF renderer (pure torch and tiny-cuda-nn when importable). It prints one table
 with each stage's wall time extrapolated to the default config against the targets:
-ControlBooth <= 90 s and <= 16 GB, priors (200 images) <= 60 s, BoothAvatar <= 15 min.
+ControlBooth <= 90 s and <= 16 GB, priors (200 images) <= 60 s, BoothAvatar <= 15 min. A section
+that fails becomes a row with its error (the other sections still run; exit status 1), so one
+GPU session yields every figure it can.
 
     python benchmarks/gpu_suite.py                    # CUDA (or CPU, slowly) at real size
     python benchmarks/gpu_suite.py --smoke            # tiny backend, tiny sizes: any CPU, seconds
@@ -23,6 +26,7 @@ import resource
 import sys
 import tempfile
 import time
+import traceback
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -57,7 +61,7 @@ class Plan:
     nerf: NerfConfig
 
 
-REAL = Plan("random-sd15", 512, 5, 1, PriorsConfig().steps, TrainConfig(), NerfConfig())
+REAL = Plan("random-sd15", 512, 3, 1, PriorsConfig().steps, TrainConfig(), NerfConfig())
 SMOKE = Plan(
     "tiny", 32, 1, 2, 2,
     TrainConfig(steps=8, resolution=ScheduleConfig("step", ((0.0, 16.0), (0.5, 32.0))), unet_resolution=32),
@@ -138,7 +142,8 @@ def priors_row(plan: Plan, backend: DiffusionConfig, body, work: Path) -> dict:
 
 def boothavatar_rows(plan: Plan, backend: DiffusionConfig, body) -> list[dict]:
     """BoothAvatar.train_step (render, VAE encode, ControlNet + UNet with CFG, SDS, L_geo; no album
-    term) at each resolution of the schedule, and the VAE encoder's forward + backward alone."""
+    term) at each resolution of the schedule, with the shares of the VAE encoder's forward +
+    backward and of the NeRF render (on the device the trainer keeps the field on)."""
     gm = GuidanceModel.load(backend)
     default = BoothAvatarConfig()
     cfg = replace(default, train=plan.sds, album=replace(default.album, enabled=False))
@@ -155,14 +160,16 @@ def boothavatar_rows(plan: Plan, backend: DiffusionConfig, body) -> list[dict]:
         gm.encode_images(img).sum().backward()
 
     vae_s, _ = measure(vae_pass, plan.steps, gm.device)
+    field_device = tr.field.bbox_min.device  # where the trainer keeps the NeRF
     rows, wall = [], 0.0
     for res, n in sorted(counts.items()):
         step = next(s for s in range(total) if int_at(plan.sds.resolution, s, total) == res)
         s, peak = measure(lambda: tr.train_step(step, total), plan.steps, gm.device)
+        render_s, _ = measure(lambda: render_pass(tr.field, tr.occupancy, res, plan.nerf), plan.steps, field_device)
         wall += n * s
         rows.append(dict(stage="boothavatar", setting=f"render {res} px -> UNet {size} px, {n} steps",
-                         rate=f"{s:.3f} s/step (VAE enc fwd+bwd {vae_s / s:.0%})", peak_gb=peak,
-                         wall_s=n * s, target="", ok=None, vae_s=vae_s, step_s=s))
+                         rate=f"{s:.3f} s/step (VAE enc fwd+bwd {vae_s / s:.0%}, render on {field_device.type} {render_s / s:.0%})",
+                         peak_gb=peak, wall_s=n * s, target="", ok=None, vae_s=vae_s, render_s=render_s, step_s=s))
     rows.append(dict(stage="boothavatar", setting=f"whole schedule, {total} steps", rate="", peak_gb=None,
                      wall_s=wall, target=f"<= {TARGETS['boothavatar_s'] / 60:.0f} min", ok=wall <= TARGETS["boothavatar_s"]))
     del tr, gm
@@ -170,9 +177,16 @@ def boothavatar_rows(plan: Plan, backend: DiffusionConfig, body) -> list[dict]:
     return rows
 
 
-def nerf_rows(plan: Plan, body, device: torch.device) -> list[dict]:
-    """Rays/s of a differentiable render (forward + backward) of the body-initialised field."""
+def render_pass(field, occupancy, res: int, cfg: NerfConfig) -> None:
+    """One differentiable render (forward + backward) of a res x res view of the body."""
     from pfavatar.body.camera import Camera
+
+    cam = Camera.orbit(20.0, 5.0, 3.0, 40.0, res, res, target=(0.0, 0.85, 0.0))
+    render(field, occupancy, cam, bg_color=torch.ones(3, device=field.bbox_min.device), cfg=cfg.render)["rgb"].mean().backward()
+
+
+def nerf_rows(plan: Plan, body, device: torch.device) -> list[dict]:
+    """Rays/s of a differentiable render of the body-initialised field on the suite's device."""
     from pfavatar.nerf import hashgrid
 
     backends = ["torch"] + (["tcnn"] if device.type == "cuda" and hashgrid._tcnn is not None else [])
@@ -183,14 +197,8 @@ def nerf_rows(plan: Plan, body, device: torch.device) -> list[dict]:
         field = init_field(cfg, body).to(device)
         occ = OccupancyGrid(cfg.occupancy, field=field).to(device)
         occ.update(field)
-        cam = Camera.orbit(20.0, 5.0, 3.0, 40.0, res, res, target=(0.0, 0.85, 0.0))
-        bg = torch.ones(3, device=device)
-
-        def step():
-            render(field, occ, cam, bg_color=bg, cfg=cfg.render)["rgb"].mean().backward()
-
-        s, peak = measure(step, plan.steps, device)
-        rows.append(dict(stage="nerf render", setting=f"{name}, {res} x {res} px, forward + backward",
+        s, peak = measure(lambda: render_pass(field, occ, res, cfg), plan.steps, device)
+        rows.append(dict(stage="nerf render", setting=f"{name} on {device.type}, {res} x {res} px, forward + backward",
                          rate=f"{res * res / s:,.0f} rays/s", peak_gb=peak, wall_s=None, target="", ok=None))
     return rows
 
@@ -223,11 +231,22 @@ def main(argv=None) -> list[dict]:
     body = build_body()
     print(f"device {torch.cuda.get_device_name(device) if device.type == 'cuda' else f'cpu ({torch.get_num_threads()} threads)'}, "
           f"backend {plan.backend}, setup {time.perf_counter() - t0:.0f} s", flush=True)
-    rows = controlbooth_rows(plan, backend)
     with tempfile.TemporaryDirectory() as work:
-        rows.append(priors_row(plan, backend, body, Path(work)))
-    rows += boothavatar_rows(plan, backend, body)
-    rows += nerf_rows(plan, body, device)
+        sections = [
+            ("controlbooth", lambda: controlbooth_rows(plan, backend)),
+            ("priors", lambda: [priors_row(plan, backend, body, Path(work))]),
+            ("boothavatar", lambda: boothavatar_rows(plan, backend, body)),
+            ("nerf render", lambda: nerf_rows(plan, body, device)),
+        ]
+        rows = []
+        for name, run in sections:
+            try:
+                rows += run()
+            except Exception as exc:  # noqa: BLE001 - one failing section must not cost the others' figures
+                traceback.print_exc()
+                rows.append(dict(stage=name, setting=f"FAILED: {type(exc).__name__}: {str(exc)[:120]}", rate="",
+                                 peak_gb=None, wall_s=None, target="", ok=False, error=True))
+                release(device)
     print(table(rows))
     print(f"total {time.perf_counter() - t0:.0f} s; process peak RSS "
           f"{resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20:.1f} GiB")
@@ -237,4 +256,4 @@ def main(argv=None) -> list[dict]:
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(1 if any(r.get("error") for r in main()) else 0)

@@ -11,6 +11,7 @@ def test_smoke_suite_measures_every_stage_and_prints_the_table(tmp_path, capsys)
     main(["--smoke", "--device", "cpu", "--cache", str(tmp_path / "cache"), "--json", str(out)])
     rows = json.loads(out.read_text())
     printed = capsys.readouterr().out
+    assert not [r for r in rows if r.get("error")]
     stages = [r["stage"] for r in rows]
     assert stages.count("controlbooth") == 4 and stages.count("priors") == 1 and stages.count("nerf render") == 1
     settings = {r["setting"] for r in rows if r["stage"] == "controlbooth"}
