@@ -11,10 +11,13 @@ from __future__ import annotations
 import logging
 import os
 from dataclasses import dataclass
+from typing import Annotated
 from pathlib import Path
 
 import torch
+from annotated_types import Ge, Gt
 
+from pfavatar.config import Count, NonNegativeInt
 from pfavatar.diffusion.backends import HUB_ID
 
 log = logging.getLogger(__name__)
@@ -29,19 +32,13 @@ class EvaluateConfig:
     dino_path: str = ""  # DINO ViT-S/16 (transformers ViT folder or hub id); "" = DINO unavailable
     lpips_path: str = ""  # folder with VGG-16 weights (vgg16*.safetensors / torchvision vgg16-*.pth); "" = LPIPS unavailable
     device: str = "auto"  # auto (cuda when available) | cpu | cuda | cuda:N
-    samples_per_view: int = 2  # stage-1 samples per novel-pose view of controlbooth.sample_views (own seeds)
-    sample_seed: int = 1000  # first seed of the stage-1 samples (not the sample grid's)
+    samples_per_view: Count = 2  # stage-1 samples per novel-pose view of controlbooth.sample_views (own seeds)
+    sample_seed: NonNegativeInt = 1000  # first seed of the stage-1 samples (not the sample grid's)
     prompt: str = "a photo of a {class_word}, {view}, full body"  # CLIP-T text of a full-body image
     head_prompt: str = "a close-up photo of the face of a {class_word}"  # CLIP-T text of a head crop
-    head_scale: float = 3.2  # head crop side / face extent (as crops.scale)
-    head_min_face_px: int = 6  # no head crop for a face smaller than this (pixels of the image it is cut from)
-    head_size: int = 224  # side the head crops are resized to
-
-    def __post_init__(self):
-        if self.samples_per_view < 1:
-            raise ValueError("samples_per_view must be >= 1")
-        if self.head_scale <= 1 or self.head_min_face_px < 1 or self.head_size < 32:
-            raise ValueError("head_scale > 1, head_min_face_px >= 1 and head_size >= 32 are required")
+    head_scale: Annotated[float, Gt(1)] = 3.2  # head crop side / face extent (as crops.scale)
+    head_min_face_px: Count = 6  # no head crop for a face smaller than this (pixels of the image it is cut from)
+    head_size: Annotated[int, Ge(32)] = 224  # side the head crops are resized to
 
 
 # metric family -> (config key, what it needs)

@@ -15,12 +15,12 @@ def weights(tmp_path_factory):
     from safetensors.torch import save_file
     from transformers import CLIPConfig, CLIPModel, CLIPTokenizer, ViTConfig, ViTModel
 
-    from pfavatar.diffusion.tiny import write_vocab
+    from pfavatar.diffusion.builtin import write_clip_vocab
 
     root = tmp_path_factory.mktemp("weights")
     torch.manual_seed(0)
     (root / "vocab").mkdir()
-    write_vocab(root / "vocab")
+    write_clip_vocab(root / "vocab", vocab_size=514)
     tokenizer = CLIPTokenizer.from_pretrained(root / "vocab", model_max_length=77)
     vocab = len(tokenizer)
     clip = CLIPModel(CLIPConfig(
