@@ -21,10 +21,10 @@ from typing import Literal
 import cv2
 import numpy as np
 import torch
-from scipy.spatial import cKDTree
 
 from pfavatar.avatar.photo_rays import PERSON, PhotoSource, RayBatch, composite_rays
 from pfavatar.body.fit import AlbumFit, FitConfig
+from pfavatar.body.posed_space import PosedSpace
 from pfavatar.errors import InputError
 
 log = logging.getLogger(__name__)
@@ -38,7 +38,7 @@ class AlbumConfig:
     fit: FitConfig = field(default_factory=FitConfig)
     resolution: int = 0  # photos are used at this longer side (px); 0 = the working copy's own size
     samples_per_ray: int = 48  # stratified samples along each ray, over the stretch where it passes near the posed body
-    max_distance: float = 0.04  # samples farther than this from the posed body's vertices are empty (m)
+    max_distance: float = 0.04  # samples farther than this from the posed body's surface are empty (m)
     dilate_px: int = 2  # outside-mask pixels this close to the fitted body's silhouette are "unknown" (occluders)
     round_trip_tolerance: float = 0.02  # drop samples whose canonical point does not skin back within this (m)
     rays_per_step: int = 1024  # photo rays rendered per training step
@@ -81,9 +81,8 @@ class PhotoEntry:
 class AlbumTerm:
     """Fitted album photos and their ray sources."""
 
-    def __init__(self, entries: list[PhotoEntry], report: list[dict], cfg: AlbumConfig, canonical_vertices: np.ndarray):
+    def __init__(self, entries: list[PhotoEntry], report: list[dict], cfg: AlbumConfig):
         self.entries, self.report, self.cfg = entries, report, cfg
-        self.canonical_tree = cKDTree(np.asarray(canonical_vertices, np.float64))
 
     def __len__(self) -> int:
         return sum(len(e.source.person_idx) for e in self.entries)
@@ -110,9 +109,8 @@ class AlbumTerm:
             W, H = max(8, round(W0 * scale)), max(8, round(H0 * scale))
             image = _read_image(results_root / s["image"], (W, H))
             mask = _read_image(results_root / s["mask"], (W, H), gray=True)
-            posed = body.pose(pf.pose)
-            src = PhotoSource(image, mask, pf.camera.resized(W, H), posed.vertices.numpy(), posed.vertex_transforms.numpy(),
-                              body.faces.numpy(), cfg.max_distance, cfg.dilate_px, body.vertices.numpy())
+            space = PosedSpace.of(body, pf.pose, cfg.max_distance, cfg.round_trip_tolerance)
+            src = PhotoSource(image, mask, pf.camera.resized(W, H), space, cfg.dilate_px)
             if not len(src.person_idx):
                 row["reason"] = "no person pixel near the fitted body"
                 report.append(row)
@@ -123,7 +121,7 @@ class AlbumTerm:
             report.append(row)
             log.info("album photo %s: %dx%d, %d person and %d background rays, %.0f%% of the mask near the body",
                      s["id"], W, H, len(src.person_idx), len(src.background_idx), 100 * src.mask_coverage)
-        return cls(entries, report, cfg, body.vertices.numpy())
+        return cls(entries, report, cfg)
 
     def _chosen(self, generator: torch.Generator) -> list[int]:
         k = min(self.cfg.photos_per_step, len(self.entries))
@@ -141,7 +139,7 @@ class AlbumTerm:
             pools = [(src.person_idx, per - n_bg), (src.background_idx, n_bg if len(src.background_idx) else 0)]
             idx = np.concatenate([pool[torch.randint(0, len(pool), (n,), generator=generator).numpy()]
                                   for pool, n in pools if n > 0])
-            parts.append(src.rays(idx, cfg.samples_per_ray, self.canonical_tree, cfg.round_trip_tolerance, generator))
+            parts.append(src.rays(idx, cfg.samples_per_ray, generator))
         return RayBatch(*(torch.cat([getattr(p, f) for p in parts]) for f in ("points", "valid", "deltas", "rgb", "label", "posed")))
 
     def _colour(self, diff: torch.Tensor) -> torch.Tensor:

@@ -5,8 +5,9 @@ only per-pixel maps at the photo's working resolution: the colour, a label (pers
 background near the body / unknown) and the depth interval where the pixel's ray passes within
 `max_distance` of the posed body (from the projected posed vertices' depths, spread by a
 min/max filter as wide as `max_distance` in pixels). A training step draws a few pixels and
-`PhotoSource.rays` samples their rays in that interval, gives each sample the skinning of its
-nearest posed vertex, and carries it back to the canonical A-pose by inverse LBS. The
+`PhotoSource.rays` samples their rays in that interval and carries each sample back to the
+canonical A-pose with `pfavatar.body.posed_space` (inverse skinning from the nearest point of
+the posed surface, the mapping animation and reenactment render with). The
 canonical field is then queried there and composited along the posed ray, so a photo in any
 pose supervises the one canonical avatar. Memory grows with pixels (a few MB per photo),
 never with pixels x samples, and a step costs the same for any album size.
@@ -16,7 +17,7 @@ rays pass near it: they teach emptiness); unknown (outside the mask but inside t
 body's dilated silhouette: an occluder or a fit error) is never sampled, so occluders in front
 of the person never carve holes in the avatar. Samples farther than `max_distance` from the
 posed body are empty; where body parts touch in the pose (hand on hip) the nearest posed
-vertex can belong to the wrong part, and a sample whose canonical point does not skin back
+surface can belong to the wrong part, and a sample whose canonical point does not skin back
 within `round_trip_tolerance` is dropped.
 
 Person pixels where the fitted body is the front-most surface also map exactly (rasterized
@@ -31,9 +32,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 import torch
-from scipy.spatial import cKDTree
-
 from pfavatar.body.camera import Camera
+from pfavatar.body.posed_space import PosedSpace
 from pfavatar.body.render import rasterize
 
 PERSON, BACKGROUND, UNKNOWN = 1, 0, -1
@@ -54,20 +54,16 @@ class RayBatch:
 class PhotoSource:
     """One fitted photo's pixel maps and posed body, ready to sample rays from."""
 
-    def __init__(self, image: np.ndarray, mask: np.ndarray, camera: Camera, posed_vertices: np.ndarray,
-                 vertex_transforms: np.ndarray, faces: np.ndarray, max_distance: float, dilate_px: int,
-                 canonical_vertices: np.ndarray | None = None):
+    def __init__(self, image: np.ndarray, mask: np.ndarray, camera: Camera, space: PosedSpace, dilate_px: int):
         """image HxWx3 in [0,1], mask HxW in [0,1] and camera all at the working resolution;
-        posed_vertices (V, 3) world; vertex_transforms (V, 4, 4) canonical -> posed per vertex.
-        With `canonical_vertices` (and `faces`), person pixels where the fitted body is the
-        front-most surface also get their exact canonical surface point (`surface_points`)."""
+        `space`: the fitted posed body (its cut-off is the rays' `max_distance`). Person pixels
+        where the fitted body is the front-most surface also get their exact canonical surface
+        point (`surface_points`)."""
         H, W = mask.shape
-        self.camera, self.max_distance = camera, max_distance
+        max_distance = space.max_distance
+        self.camera, self.space = camera, space
         self.image = torch.as_tensor((np.clip(image, 0, 1) * 255 + 0.5).astype(np.uint8).reshape(-1, 3))
-        self.posed = np.asarray(posed_vertices, np.float64)
-        self.forward = np.asarray(vertex_transforms, np.float32)
-        self.inverse = np.linalg.inv(self.forward.astype(np.float64)).astype(np.float32)
-        self.tree = cKDTree(self.posed)
+        self.posed = space.posed_vertices
         pix, depth = camera.project(self.posed)
         inside = (depth > 1e-3) & (pix[:, 0] >= 0) & (pix[:, 1] >= 0) & (pix[:, 0] < W) & (pix[:, 1] < H)
         x, y = pix[inside, 0].astype(int), pix[inside, 1].astype(int)
@@ -98,19 +94,16 @@ class PhotoSource:
         self.background_idx = np.flatnonzero((self.label == BACKGROUND) & flat_band).astype(np.int32)
         self.mask_coverage = float(len(self.person_idx) / max(1, int(person.sum())))  # mask pixels the body reaches
         self.silhouette = sil > 0
-        self.surface_points = np.zeros((0, 3), np.float32)
-        self.surface_rgb = torch.zeros(0, 3, dtype=torch.uint8)
-        if canonical_vertices is not None and len(faces):
-            frags = rasterize(camera, torch.as_tensor(self.posed, dtype=torch.float32), torch.as_tensor(faces))
-            hit = (frags.face.numpy().reshape(-1) >= 0) & (self.label == PERSON)
-            tri = np.asarray(faces)[frags.face.numpy().reshape(-1)[hit]]
-            bary = frags.bary.numpy().reshape(-1, 3)[hit]
-            cv = np.asarray(canonical_vertices, np.float32)
-            self.surface_points = np.einsum("nk,nkc->nc", bary, cv[tri]).astype(np.float32)
-            self.surface_rgb = self.image[torch.as_tensor(np.flatnonzero(hit))]
+        faces = space.faces
+        frags = rasterize(camera, torch.as_tensor(self.posed, dtype=torch.float32), torch.as_tensor(faces))
+        hit = (frags.face.numpy().reshape(-1) >= 0) & (self.label == PERSON)
+        tri = faces[frags.face.numpy().reshape(-1)[hit]]
+        bary = frags.bary.numpy().reshape(-1, 3)[hit]
+        cv = space.canonical_vertices.astype(np.float32)
+        self.surface_points = np.einsum("nk,nkc->nc", bary, cv[tri]).astype(np.float32)
+        self.surface_rgb = self.image[torch.as_tensor(np.flatnonzero(hit))]
 
-    def rays(self, idx: np.ndarray, samples: int, canonical_tree: cKDTree, round_trip_tolerance: float,
-             generator: torch.Generator) -> RayBatch:
+    def rays(self, idx: np.ndarray, samples: int, generator: torch.Generator) -> RayBatch:
         """Stratified samples of the rays through flat pixel indices `idx`, mapped to canonical space."""
         cam = self.camera
         W = cam.width
@@ -124,14 +117,8 @@ class PhotoSource:
         u = (torch.arange(samples, dtype=torch.float32) + torch.rand(len(idx), samples, generator=generator)) / samples
         t = near[:, None] + (far - near)[:, None] * u
         pts = (c2w[:3, 3] + dirs[:, None] * t[..., None]).reshape(-1, 3).numpy().astype(np.float64)
-        dist, nn = self.tree.query(pts, workers=-1)
-        inv = self.inverse[nn]
-        canon = np.einsum("nij,nj->ni", inv[:, :3, :3], pts) + inv[:, :3, 3]
-        valid = dist <= self.max_distance
-        _, cn = canonical_tree.query(canon, workers=-1)
-        fwd = self.forward[cn]
-        back = np.einsum("nij,nj->ni", fwd[:, :3, :3], canon) + fwd[:, :3, 3]
-        valid &= np.linalg.norm(back - pts, axis=1) <= round_trip_tolerance
+        mapping = self.space.to_canonical(pts)
+        canon, valid = mapping.apply(pts), mapping.valid
         step = (far - near) / samples * dirs.norm(dim=-1)
         return RayBatch(
             points=torch.as_tensor(canon.reshape(len(idx), samples, 3), dtype=torch.float32),
@@ -148,9 +135,10 @@ class PhotoSource:
         return torch.as_tensor(self.surface_points[i.numpy()]), self.surface_rgb[i].float() / 255.0
 
     def nbytes(self) -> int:
-        arrays = (self.near, self.far, self.label, self.person_idx, self.background_idx, self.posed, self.forward,
-                  self.inverse, self.surface_points)
-        return int(sum(a.nbytes for a in arrays) + self.image.numel() + self.surface_rgb.numel() + self.tree.size * 64)
+        arrays = (self.near, self.far, self.label, self.person_idx, self.background_idx, self.posed, self.space.forward,
+                  self.space.posed.ring, self.surface_points)
+        return int(sum(a.nbytes for a in arrays) + self.space.posed.tri.numel() * 4 + self.image.numel()
+                   + self.surface_rgb.numel() + self.space.posed.tree.size * 64)
 
 
 def composite_rays(sigma: torch.Tensor, rgb: torch.Tensor, deltas: torch.Tensor):

@@ -1,21 +1,23 @@
 import numpy as np
 import torch
-from scipy.spatial import cKDTree
+from scipy.spatial import ConvexHull
 
 from pfavatar.avatar.photo_rays import BACKGROUND, PERSON, PhotoSource, composite_rays
 from pfavatar.body.camera import Camera
+from pfavatar.body.posed_space import PosedSpace
 from pfavatar.body.render import rasterize
 
 
 def _sphere(n=3000, r=0.3):
     rng = np.random.default_rng(0)
     v = rng.normal(size=(n, 3))
-    return r * v / np.linalg.norm(v, axis=1, keepdims=True)
+    v = r * v / np.linalg.norm(v, axis=1, keepdims=True)
+    return v, ConvexHull(v).simplices
 
 
 def _ball_source(size=48):
     """A ball translated by +1 m in x, seen by a camera, with its true disc as the mask."""
-    canon = _sphere()
+    canon, faces = _sphere()
     shift = np.eye(4)
     shift[0, 3] = 1.0
     posed = canon + shift[:3, 3]
@@ -27,14 +29,14 @@ def _ball_source(size=48):
     rad = np.abs(pix - c).max()
     mask = ((xs - c[0]) ** 2 + (ys - c[1]) ** 2 < rad**2).astype(np.float32)
     img = np.full((size, size, 3), 0.3, np.float32)
-    return canon, PhotoSource(img, mask, cam, posed, fwd, np.zeros((0, 3), int), 0.05, 1)
+    return canon, PhotoSource(img, mask, cam, PosedSpace(canon, faces, posed, fwd, 0.05, 0.02), 1)
 
 
 def test_rays_map_back_through_inverse_skinning():
     canon, src = _ball_source()
     gen = torch.Generator().manual_seed(0)
     idx = np.concatenate([src.person_idx, src.background_idx])
-    b = src.rays(idx, 32, cKDTree(canon), 0.02, gen)
+    b = src.rays(idx, 32, gen)
     pts = b.points[b.valid]
     assert len(pts) and abs(float(pts[:, 0].mean())) < 0.05  # back near x = 0
     sigma = torch.where((b.points.norm(dim=-1) < 0.3) & b.valid, 200.0, 0.0)
@@ -46,7 +48,7 @@ def test_rays_map_back_through_inverse_skinning():
 
 def test_memory_does_not_grow_with_samples_per_ray():
     _, src = _ball_source(64)
-    assert src.nbytes() < 64 * 64 * 40 + 3000 * 200  # per-pixel maps and the posed body only
+    assert src.nbytes() < 64 * 64 * 40 + 3000 * 300  # per-pixel maps and the posed body (mesh, transforms, search structures) only
 
 
 def test_posed_to_canonical_round_trip_on_the_body(body):
@@ -56,9 +58,8 @@ def test_posed_to_canonical_round_trip_on_the_body(body):
     cam = Camera.orbit(20, 5, 3.2, 45, 96, 128, target=(0, 0.85, 0))
     mask = rasterize(cam, posed.vertices, body.faces).mask.numpy().astype(np.float32)
     img = np.full((128, 96, 3), 0.5, np.float32)
-    src = PhotoSource(img, mask, cam, posed.vertices.numpy(), posed.vertex_transforms.numpy(), body.faces.numpy(), 0.04, 2)
-    tree = cKDTree(body.vertices.numpy())
-    b = src.rays(src.person_idx[::7], 24, tree, 0.02, torch.Generator().manual_seed(1))
+    src = PhotoSource(img, mask, cam, PosedSpace.of(body, pose, 0.04, 0.02), 2)
+    b = src.rays(src.person_idx[::7], 24, torch.Generator().manual_seed(1))
     assert b.valid.float().mean() > 0.1
     back = body.lbs(b.points[b.valid], pose)  # the body's own forward skinning (canonical nearest vertex)
     err = (back - b.posed[b.valid]).norm(dim=-1)
