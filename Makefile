@@ -12,6 +12,7 @@ $(STAMP): envs/requirements.txt envs/requirements-nodeps.txt
 	$(BIN)/pip install --quiet torch==2.13.0
 	$(BIN)/pip install --quiet -r envs/requirements.txt
 	$(BIN)/pip install --quiet --no-deps -r envs/requirements-nodeps.txt
+	npm install --silent --no-save --prefix $(VENV)/node gltf-validator@2.0.0-dev.3.10
 	touch $(STAMP)
 
 setup: $(STAMP)

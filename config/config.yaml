@@ -339,6 +339,45 @@ render:                     # the finished avatar -> avatar/<subject>/ (turntabl
   view_size: 512            # side of the 4 GT-protocol views 0/90/180/270
   turntable: true           # write turntable.mp4
   mesh: true                # write avatar.glb
+  rigged: true              # write avatar_rigged.glb: the mesh skinned to the body's skeleton (glTF skin), the walk cycle as its animation
   evaluate: true            # evaluation.json against a synthetic album's GT views
   evaluate_body_init: true  # also score the body-only initialisation, for comparison
   metrics: []               # extra learned metrics (lpips, clip_i, dino): need local weights, register them in pfavatar.evaluate.metrics
+
+animate:                    # the avatar performing a motion -> animate/<subject>/<motion>/ (walk, or data/<subject>/motions/<motion>.bvh|npz|json)
+  size: 256                 # frame width and height (px)
+  fps: 15.0                 # video frame rate (the motion is resampled to it)
+  seconds: 2.0              # video length: the motion loops (moving on) or is cut; 0 = the motion's own length
+  camera:                   # a camera following the body
+    azimuth_deg: 30.0       # 0 = in front of the body's canonical facing (+Z), 90 = its left side
+    elevation_deg: 5.0      # degrees above the target
+    distance: 3.2           # metres from the target (the pelvis, at half the body's height)
+    fov_deg: 40.0           # vertical field of view
+    smoothing: 0.8          # share of the previous target kept each frame (damps the pelvis' bob and sway)
+  posed:                    # posed space -> the canonical avatar (also used by reenactment)
+    max_distance: 0.08      # posed points farther than this from the posed body surface are empty (m)
+    round_trip_tolerance: 0.0   # > 0: drop points whose canonical image does not skin back within this (m; parts touching)
+    occupancy_resolution: 64    # posed-space occupancy cells along the longest side of the posed body's box
+  background: [1.0, 1.0, 1.0]   # RGB of the frames' background
+
+synth_video:                # synthetic walking videos of a synthetic album's subject -> data/synth_video/<album>/<video>/ (true poses in truth.json)
+  seconds: 2.0              # video length (the walk cycle loops, moving on)
+  fps: 10.0                 # frames per second
+  width: 320                # frame width (px)
+  height: 256               # frame height (px)
+  azimuth_deg: 50.0         # camera direction from the middle of the walk (0 = in front of the walker)
+  distance: 4.5             # camera distance (m)
+  fov_deg: 40.0             # vertical field of view
+  seed: 0                   # background clutter
+
+reenact:                    # a video drives the avatar -> reenact/<subject>/<video>/ (data/<subject>/videos/<video>.mp4|mov|webm)
+  size: 256                 # longer side of the rendered avatar frames (px)
+  max_frames: 300           # frames read from the video (longer videos are cut)
+  pose: {hands: false, min_keypoints: 6}        # MediaPipe keypoints per frame (the pose stage's options)
+  fit: {fit_shape: false, refine_rounds: 0}     # the album body fitter per frame (the shape stays the subject's fitted one)
+  smoothing:                # One-Euro filter on pose and camera parameters, in frame units
+    min_cutoff: 0.004       # cut-off at rest (cycles/frame): lower = smoother when still
+    beta: 0.7               # growth of the cut-off with speed: higher = less lag in fast motion
+    d_cutoff: 1.0           # cut-off of the speed estimate
+  posed: {max_distance: 0.08, round_trip_tolerance: 0.0, occupancy_resolution: 64}   # posed space -> the canonical avatar
+  background: [1.0, 1.0, 1.0]   # RGB of the avatar frames' background

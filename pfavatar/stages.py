@@ -23,6 +23,9 @@ STAGES: dict[str, str] = {
     "nerf": "pfavatar.nerf.config:NerfConfig",
     "boothavatar": "pfavatar.avatar.trainer:BoothAvatarConfig",
     "render": "pfavatar.avatar.outputs:RenderOutputsConfig",
+    "animate": "pfavatar.avatar.animation:AnimateConfig",
+    "synth_video": "pfavatar.synth.video:SynthVideoConfig",
+    "reenact": "pfavatar.avatar.reenact:ReenactConfig",
 }
 
 

@@ -9,9 +9,10 @@ all start here.
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 import torch
 
 from pfavatar.avatar.posed import PosedRenderConfig, posed_avatar
@@ -52,3 +53,64 @@ def render_posed(avatar: Avatar, pose: Pose, camera, render_cfg: RenderConfig, p
     field, occ = posed_avatar(avatar.field, avatar.occupancy, avatar.body, pose, posed_cfg)
     out = render(field, occ, camera, bg_color=torch.tensor(bg, dtype=torch.float32), cfg=render_cfg)
     return {"rgb": out["rgb"].clamp(0, 1).numpy(), "opacity": out["opacity"].clamp(0, 1).numpy()}
+
+
+@dataclass(frozen=True)
+class FollowCameraConfig:
+    """A camera that follows the body: fixed direction and distance, aimed at the moving pelvis."""
+
+    azimuth_deg: float = 30.0  # 0 = in front of the body's canonical facing (+Z), 90 = its left side
+    elevation_deg: float = 5.0  # above the target
+    distance: float = 3.2  # metres from the target
+    fov_deg: float = 40.0  # vertical field of view
+    smoothing: float = 0.8  # 0..1: share of the previous target kept each frame (damps the pelvis' bob and sway)
+
+    def __post_init__(self):
+        if self.distance <= 0 or not 5.0 <= self.fov_deg <= 120.0 or not 0.0 <= self.smoothing < 1.0:
+            raise ValueError("distance > 0, fov_deg in [5, 120] and smoothing in [0, 1) are required")
+
+
+def follow_cameras(body: Body, poses: list[Pose], size: int, cfg: FollowCameraConfig) -> list:
+    """One camera per pose, aimed at the (smoothed) pelvis at half the body's height."""
+    from pfavatar.body.camera import Camera
+
+    height = 0.5 * float(body.vertices[:, 1].max())
+    cams, target = [], None
+    for pose in poses:
+        pelvis = body.transforms(pose)[0, :3, 3].numpy() + body.joints[0].numpy()
+        now = np.array([pelvis[0], height, pelvis[2]])
+        target = now if target is None else cfg.smoothing * target + (1 - cfg.smoothing) * now
+        cams.append(Camera.orbit(cfg.azimuth_deg, cfg.elevation_deg, cfg.distance, cfg.fov_deg, size, size, tuple(target)))
+    return cams
+
+
+@dataclass(frozen=True)
+class AnimateConfig:
+    """animate/<subject>/<motion>: `walk` (Anny's walk cycle) or data/<subject>/motions/<motion>.{bvh,npz,json}."""
+
+    size: int = 256  # frame width and height (px)
+    fps: float = 15.0  # frames per second of the video (the motion is resampled to it)
+    seconds: float = 2.0  # length of the video: the motion loops (moving on) or is cut; 0 = the motion's own length
+    camera: FollowCameraConfig = field(default_factory=FollowCameraConfig)
+    posed: PosedRenderConfig = field(default_factory=PosedRenderConfig)
+    background: tuple[float, float, float] = (1.0, 1.0, 1.0)  # RGB in [0, 1]
+
+    def __post_init__(self):
+        if not 16 <= self.size <= 2048 or not 1.0 <= self.fps <= 60.0 or self.seconds < 0:
+            raise ValueError("size in [16, 2048], fps in [1, 60] and seconds >= 0 are required")
+
+
+def animate(avatar: Avatar, motion, cfg: AnimateConfig, render_cfg: RenderConfig) -> tuple[list[np.ndarray], list[Pose]]:
+    """Frames (H, W, 3) float in [0, 1] of the avatar performing `motion`, and the poses rendered."""
+    import logging
+
+    from tqdm import tqdm
+
+    motion = motion.resampled(cfg.fps, cfg.seconds or None)
+    size = cfg.size + cfg.size % 2  # H.264 needs even sizes
+    cams = follow_cameras(avatar.body, motion.poses, size, cfg.camera)
+    frames = []
+    for pose, cam in tqdm(list(zip(motion.poses, cams)), desc="frames", mininterval=5):
+        frames.append(render_posed(avatar, pose, cam, render_cfg, cfg.posed, cfg.background)["rgb"])
+    logging.getLogger(__name__).info("rendered %d frames at %d px", len(frames), size)
+    return frames, motion.poses

@@ -1,4 +1,4 @@
-"""What `avatar/<subject>` holds: GT-protocol views, turntable, GLB, evaluation, one-page summary.
+"""What `avatar/<subject>` holds: GT-protocol views, turntable, GLB (plain and rigged), evaluation, one-page summary.
 
 The 4 views use the ground-truth cameras of a synthetic album when it has them (so the
 evaluation compares like with like), else the same protocol (yaw 0/90/180/270, whole body in
@@ -26,9 +26,14 @@ class RenderOutputsConfig:
     view_size: int = 512  # side of the 4 GT-protocol views (PuzzleIOI: 512)
     turntable: bool = True  # write turntable.mp4
     mesh: bool = True  # write avatar.glb (marching cubes with vertex colours)
+    rigged: bool = True  # also write avatar_rigged.glb: that mesh skinned to the body's skeleton, with the walk cycle as its animation
     evaluate: bool = True  # evaluation.json against the album's GT views (synthetic albums)
     evaluate_body_init: bool = True  # also score the body-only initialisation (the untrained field), for comparison
     metrics: tuple[str, ...] = ()  # extra learned metrics (lpips, clip_i, dino: need local weights, see pfavatar.evaluate)
+
+    def __post_init__(self):
+        if self.rigged and not self.mesh:
+            raise ValueError("rigged: true needs mesh: true (the rigged GLB skins that mesh)")
 
 
 def read_rgb(path: Path) -> np.ndarray:

@@ -3,7 +3,7 @@
 `PosedField` looks like a field to the volume renderer (`pfavatar.nerf.render`): its box is
 the posed body's, and each query point is carried to canonical space by
 `pfavatar.body.posed_space.PosedSpace` before the canonical field is evaluated; points beyond
-the cut-off are empty. `PosedOccupancy` gives the renderer empty-space skipping in posed
+the cut-off, or landing in empty cells of the canonical occupancy grid, are empty. `PosedOccupancy` gives the renderer empty-space skipping in posed
 space: a posed cell is occupied when it lies near the posed surface and its centre maps to an
 occupied cell of the canonical grid (then dilated, so nothing between cell centres is lost).
 So one renderer serves the canonical turntable, animation and reenactment.
@@ -41,9 +41,10 @@ class PosedField(nn.Module):
 
     normals = AvatarField.normals  # -grad(density) in posed space, through the (locally affine) mapping
 
-    def __init__(self, field: nn.Module, space: PosedSpace):
+    def __init__(self, field: nn.Module, space: PosedSpace, canonical_occupancy=None):
+        """With `canonical_occupancy`, mapped points in its empty cells skip the field (as canonical rendering does)."""
         super().__init__()
-        self.canonical, self.space = field, space
+        self.canonical, self.space, self.canonical_occupancy = field, space, canonical_occupancy
         lo, hi = space.bounds
         self.register_buffer("bbox_min", torch.tensor(lo, dtype=torch.float32))
         self.register_buffer("bbox_max", torch.tensor(hi, dtype=torch.float32))
@@ -51,7 +52,10 @@ class PosedField(nn.Module):
     def _query(self, x: torch.Tensor, with_color: bool):
         m = self.space.to_canonical(x.detach().cpu().numpy())
         valid = torch.as_tensor(m.valid, device=x.device)
-        canon = m.apply(x)[valid]
+        canon = m.apply(x)
+        if self.canonical_occupancy is not None:
+            valid = valid & self.canonical_occupancy.occupied_at(canon.detach())
+        canon = canon[valid]
         sigma = torch.zeros(len(x), device=x.device)
         rgb = torch.zeros(len(x), 3, device=x.device)
         if with_color:
@@ -105,6 +109,6 @@ class PosedOccupancy:
 def posed_avatar(field: nn.Module, canonical_occupancy, body, pose, cfg: PosedRenderConfig = PosedRenderConfig()):
     """(PosedField, PosedOccupancy) of the canonical avatar in `pose`: hand both to `pfavatar.nerf.render.render`."""
     space = PosedSpace.of(body, pose, cfg.max_distance, cfg.round_trip_tolerance)
-    posed = PosedField(field, space)
+    posed = PosedField(field, space, canonical_occupancy)
     dilation = canonical_occupancy.cfg.dilation if canonical_occupancy is not None else 1
     return posed, PosedOccupancy(space, canonical_occupancy, cfg.occupancy_resolution, dilation)

@@ -1,9 +1,9 @@
 """Rule `render`: the finished avatar -> avatar/<subject>/.
 
 avatar.safetensors + avatar.json (the canonical NeRF), views/rgb_{000,090,180,270}.png and
-mask_*.png (512 px, GT protocol), turntable.mp4, avatar.glb, evaluation.json (PSNR/SSIM/mask IoU
-against the GT views of a synthetic album, and of the body-only initialisation), summary.png,
-manifest.json.
+mask_*.png (512 px, GT protocol), turntable.mp4, avatar.glb, avatar_rigged.glb (skinned to the
+body's skeleton, with the walk cycle), evaluation.json (PSNR/SSIM/mask IoU against the GT views
+of a synthetic album, and of the body-only initialisation), summary.png, manifest.json.
 """
 
 import json
@@ -17,9 +17,11 @@ import torch
 from pfavatar.avatar.outputs import (
     RenderOutputsConfig, gt_views_folder, load_gt, protocol_cameras, read_rgb, summary_page, write_mask, write_rgb,
 )
+from pfavatar.avatar.rigged import write_rigged_glb
 from pfavatar.avatar.trainer import init_field, render_cameras
 from pfavatar.body.config import BodyConfig, body_model, build_body
 from pfavatar.body.model import CanonicalPose
+from pfavatar.body.motion import anny_walk
 from pfavatar.config import from_dict
 from pfavatar.entry import common
 from pfavatar.evaluate.metrics import evaluate_views
@@ -81,6 +83,9 @@ def main(argv=None):
         if cfg.mesh:
             v, f, c = extract_mesh(field, nerf_cfg.export.mesh_resolution, nerf_cfg.export.mesh_density_level)
             write_glb(tmp / "avatar.glb", v, f, c)
+            if cfg.rigged:
+                walk = anny_walk(body, nerf_cfg.export.turntable_fps)
+                write_rigged_glb(tmp / "avatar_rigged.glb", v, f, c, body, walk.poses, walk.fps)
         # the one-page summary
         samples = json.loads((Path(args.prep) / "samples.json").read_text())
         root = Path(args.prep).parent.parent

@@ -1,0 +1,109 @@
+# Beside the chain: the finished avatar animated, made to follow a video, and rigged.
+#   animate/<subject>/<motion>/   video.mp4 + frames of the avatar performing a motion: `walk` (Anny's walk cycle) or
+#                                 data/<subject>/motions/<motion>.{bvh,npz,json} (else data/motions/<motion>.*)
+#   reenact/<subject>/<video>/    the avatar following data/<subject>/videos/<video>.{mp4,mov,webm}: avatar.mp4,
+#                                 side_by_side.mp4, poses.json (+ accuracy.json for a synthetic subject's video)
+#   data/synth_video/<album>/<video>/  a synthetic album's subject walking, video.mp4 + truth.json (true poses)
+MOTION_FORMATS = (".bvh", ".npz", ".json")
+VIDEO_FORMATS = (".mp4", ".mov", ".webm")
+
+wildcard_constraints:
+    motion=SUBJECT,
+    video=SUBJECT,
+
+
+def motion_file(wildcards):
+    """The motion's file (a list, empty for the built-in walk): a subject's own before the shared ones."""
+    for folder in (ROOT / "data" / wildcards.subject / "motions", ROOT / "data" / "motions"):
+        for ext in MOTION_FORMATS:
+            if (folder / f"{wildcards.motion}{ext}").is_file():
+                return [str(folder / f"{wildcards.motion}{ext}")]
+    if wildcards.motion == "walk":
+        return []
+    raise WorkflowError(f"motion {wildcards.motion!r}: no data/{wildcards.subject}/motions/{wildcards.motion}.(bvh|npz|json)"
+                        f" nor data/motions/{wildcards.motion}.*, and not the built-in 'walk'")
+
+
+rule animate:
+    input:
+        avatar="avatar/{subject}",
+        motion=motion_file,
+    output:
+        directory("animate/{subject}/{motion}"),
+    params:
+        cfg=stage_params("animate"),
+        nerf=stage_params("nerf"),
+        body=stage_params("body"),
+        spec=lambda wc, input: input.motion[0] if input.motion else "walk",
+    log:
+        "logs/animate/{subject}/{motion}.log",
+    benchmark:
+        "benchmarks/animate/{subject}/{motion}.tsv"
+    threads: 2
+    resources:
+        mem_mb=4000,
+        gpu=1,
+    shell:
+        "{PY} pfavatar.entry.animate --params {params.cfg:q} --nerf {params.nerf:q} --body {params.body:q}"
+        " --avatar {input.avatar} --motion {params.spec:q} --threads {threads} --out {output} --log {log}"
+
+
+rule synth_video:
+    input:
+        album="data/synth/{name}",
+    output:
+        directory("data/synth_video/{name}/{video}"),
+    params:
+        cfg=lambda wc: json.dumps(settings.stage_dict(config, "synth_video", wc.name if wc.name in (config.get("subjects") or {}) else None), sort_keys=True),
+    log:
+        "logs/synth_video/{name}/{video}.log",
+    benchmark:
+        "benchmarks/synth_video/{name}/{video}.tsv"
+    threads: 1
+    resources:
+        mem_mb=2000,
+    shell:
+        "{PY} pfavatar.entry.synth_video --params {params.cfg:q} --album {input.album} --threads {threads} --out {output} --log {log}"
+
+
+def reenact_video(wildcards):
+    """The user's video file, or for a synthetic subject without one, its synthetic walking video's folder."""
+    for ext in VIDEO_FORMATS:
+        path = ROOT / "data" / wildcards.subject / "videos" / f"{wildcards.video}{ext}"
+        if path.is_file():
+            return [str(path)]
+    name = synth_name(wildcards.subject)
+    if name:
+        return [f"data/synth_video/{name}/{wildcards.video}"]
+    raise WorkflowError(f"reenact: no data/{wildcards.subject}/videos/{wildcards.video}.(mp4|mov|webm)")
+
+
+def _video_args(wildcards, input):
+    path = input.video[0]
+    if Path(path).is_dir() or not Path(path).suffix:
+        return f"--video {path}/video.mp4 --truth {path}/truth.json"
+    return f"--video {path}"
+
+
+rule reenact:
+    input:
+        avatar="avatar/{subject}",
+        video=reenact_video,
+    output:
+        directory("reenact/{subject}/{video}"),
+    params:
+        cfg=stage_params("reenact"),
+        nerf=stage_params("nerf"),
+        body=stage_params("body"),
+        video=_video_args,
+    log:
+        "logs/reenact/{subject}/{video}.log",
+    benchmark:
+        "benchmarks/reenact/{subject}/{video}.tsv"
+    threads: 2
+    resources:
+        mem_mb=4000,
+        gpu=1,
+    shell:
+        "{PY} pfavatar.entry.reenact --params {params.cfg:q} --nerf {params.nerf:q} --body {params.body:q}"
+        " --avatar {input.avatar} {params.video} --threads {threads} --out {output} --log {log}"
