@@ -131,8 +131,8 @@ def retarget_global(body: Body, source_global: dict[str, np.ndarray], source_res
         parent = glob[body.parents[j]] if j > 0 else np.eye(3)
         if name in source_global:
             C = np.eye(3)
-            if name in source_rest_dirs and j in children:
-                ours = (body.joints[children[j]] - body.joints[j]).double()
+            ours = (body.joints[children[j]] - body.joints[j]).double() if j in children else torch.zeros(3)
+            if name in source_rest_dirs and float(ours.norm()) > 1e-6:
                 C = _rotation_between(ours, torch.as_tensor(source_rest_dirs[name], dtype=torch.float64)).numpy()
             glob[j] = source_global[name] @ C
             rot[j] = kin.matrix_to_rotvec(torch.as_tensor(parent.T @ glob[j])).numpy()
@@ -248,9 +248,10 @@ def load_bvh(path: Path, body: Body) -> Motion:
         target = match_joint(body, jt.name, str(path))
         if target is not None:
             names[j] = target
-    for j, jt in enumerate(joints):  # rest direction: towards the first child
-        if jt.parent in names and jt.parent not in rest_dirs and np.linalg.norm(jt.offset) > 1e-9:
-            rest_dirs[jt.parent] = jt.offset
+    for j, jt in enumerate(joints):  # rest direction of a limb segment (one child; not the root): towards that child
+        kids = [k for k in joints if k.parent == j]
+        if jt.parent >= 0 and j in names and len(kids) == 1 and np.linalg.norm(kids[0].offset) > 1e-9:
+            rest_dirs[j] = kids[0].offset
     if not names:
         raise InputError(f"{path}: no joint of the BVH matches the {body.name} skeleton")
     # leg length in the file's units -> metres of this body
@@ -259,14 +260,11 @@ def load_bvh(path: Path, body: Body) -> Motion:
     chain = [j for j, n in names.items() if n in (body.joint_names[body.joint_index("l_knee")], body.joint_names[body.joint_index("l_ankle")])]
     leg_src = sum(float(np.linalg.norm(joints[j].offset)) for j in chain) or float(np.abs(root_pos[0, 1]) or 1.0)
     scale = leg_body / leg_src
-    root0 = root_pos[0] * np.array([1.0, 0.0, 1.0])
     poses = []
-    for t in range(T):
+    dirs = {names[j]: d for j, d in rest_dirs.items()}
+    for t in range(T):  # root travel relative to the first frame (taken as standing at the canonical root)
         glob = {names[j]: globals_[j][t] for j in names}
-        dirs = {names[j]: d for j, d in rest_dirs.items() if j in names}
-        trans = (root_pos[t] - root0) * scale
-        trans[1] -= root_pos[0, 1] * scale - float(body.joints[0, 1])  # root height relative to the canonical root
-        poses.append(retarget_global(body, glob, dirs, trans))
+        poses.append(retarget_global(body, glob, dirs, (root_pos[t] - root_pos[0]) * scale))
     return Motion(poses, 1.0 / frame_time if frame_time > 0 else 30.0, Path(path).stem)
 
 
