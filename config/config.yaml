@@ -58,6 +58,8 @@ profiles:
       album: {rays_per_step: 512, fit: {global_iters: 40, pose_iters: 100, refine_iters: 80}}
       geo: {num_points: 8000, batch: 1024}
     controlbooth: {max_steps: 100, resolution: 64, learning_rate: 1.0e-3, text_encoder_lr: 1.0e-3, sample_steps: 10, checkpoint_every: 50}
+    synth_video: {seconds: 1.0, fps: 8.0}
+    reenact: {size: 128}
 
 # ---- stage 1 preprocessing ----
 ingest:

@@ -60,7 +60,8 @@ class Motion:
         n = max(1, round((seconds if seconds is not None else self.duration) * fps))
         idx = [int(i * self.fps / fps) for i in range(n)]
         poses = []
-        travel = self.poses[-1].translation - self.poses[0].translation
+        n_src = len(self.poses)
+        travel = (self.poses[-1].translation - self.poses[0].translation) * (n_src / max(1, n_src - 1))  # one full cycle
         travel[1] = 0.0  # loops continue forward, never upward
         for i in idx:
             loop, j = divmod(i, len(self.poses))
@@ -85,8 +86,7 @@ def load_json_motion(path: Path, body: Body) -> Motion:
         unknown = [n for n in (f.get("rotvecs") or {}) if n not in body._index and n not in body.semantic]
         if unknown:
             raise InputError(f"{path}: frame {i} names joint {unknown[0]!r}, which body model {body.name} does not have")
-        rot = {n: r for n, r in (f.get("rotvecs") or {}).items()}
-        poses.append(body.make_pose(rot, f.get("translation", (0.0, 0.0, 0.0))))
+        poses.append(body.make_pose(f.get("rotvecs") or {}, f.get("translation", (0.0, 0.0, 0.0))))
     return Motion(poses, fps, Path(path).stem)
 
 
@@ -286,9 +286,10 @@ def load_amass(path: Path, body: Body) -> Motion:
     from smplx.joint_names import JOINT_NAMES
 
     n = poses.shape[1] // 3
-    if n > len(body.joint_names):
-        raise InputError(f"{path}: {n} joints per frame, but the {body.name} skeleton has {len(body.joint_names)}"
-                         f" (joint {JOINT_NAMES[len(body.joint_names)] if len(body.joint_names) < len(JOINT_NAMES) else n!r} does not fit)")
+    J = len(body.joint_names)
+    if n > J:
+        extra = JOINT_NAMES[J] if J < len(JOINT_NAMES) else f"#{J}"
+        raise InputError(f"{path}: {n} joints per frame, the {body.name} skeleton has {J}: joint {extra!r} does not fit")
     names = body.joint_names[:n]
     parents = body.parents
     rest_dirs: dict[str, np.ndarray] = {}  # SMPL-X rest is a T-pose: limbs along +-X, legs down, spine up
