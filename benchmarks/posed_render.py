@@ -10,23 +10,20 @@ ray, and the PSNR of the canonical-pose render against the canonical one. Saves 
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import torch
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from pfavatar.avatar.animation import load_avatar  # noqa: E402
-from pfavatar.avatar.outputs import write_rgb  # noqa: E402
-from pfavatar.avatar.posed import PosedRenderConfig, posed_avatar  # noqa: E402
-from pfavatar.body.camera import Camera  # noqa: E402
-from pfavatar.body.poses import pose_from_angles, walk_pose  # noqa: E402
-from pfavatar.evaluate.metrics import psnr  # noqa: E402
-from pfavatar.nerf.config import RenderConfig  # noqa: E402
-from pfavatar.nerf.render import render  # noqa: E402
+from pfavatar.avatar.animation import load_avatar
+from pfavatar.avatar.outputs import write_rgb
+from pfavatar.avatar.posed import PosedRenderConfig, posed_avatar
+from pfavatar.body.camera import Camera
+from pfavatar.body.poses import pose_from_angles, walk_pose
+from pfavatar.evaluate.metrics import psnr
+from pfavatar.nerf.config import RenderConfig
+from pfavatar.nerf.render import render
 
 
 def timed(fn):

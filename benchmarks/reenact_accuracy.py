@@ -13,21 +13,18 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import torch
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from pfavatar.avatar.reenact import ReenactConfig, accuracy, detect, read_video, track  # noqa: E402
-from pfavatar.body.anny_model import AnnyModel  # noqa: E402
-from pfavatar.body.camera import Camera  # noqa: E402
-from pfavatar.body.model import Pose  # noqa: E402
-from pfavatar.synth.album import load_body  # noqa: E402
-from pfavatar.synth.video import SynthVideoConfig, generate_video  # noqa: E402
+from pfavatar.avatar.reenact import ReenactConfig, accuracy, detect, read_video, track
+from pfavatar.body.anny_model import AnnyModel
+from pfavatar.body.camera import Camera
+from pfavatar.body.model import Pose
+from pfavatar.synth.album import load_body
+from pfavatar.synth.video import SynthVideoConfig, generate_video
 
 
 def main() -> None:

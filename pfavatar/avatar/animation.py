@@ -11,13 +11,16 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Annotated
 
 import numpy as np
 import torch
+from annotated_types import Interval
 
 from pfavatar.avatar.posed import PosedRenderConfig, posed_avatar
 from pfavatar.body.config import BodyConfig, body_model
 from pfavatar.body.model import Body, CanonicalPose, Pose
+from pfavatar.config import Elevation, FieldOfView, Fraction, NonNegative, Positive
 from pfavatar.errors import InputError
 from pfavatar.nerf.checkpoint import load_field
 from pfavatar.nerf.config import RenderConfig
@@ -60,14 +63,10 @@ class FollowCameraConfig:
     """A camera that follows the body: fixed direction and distance, aimed at the moving pelvis."""
 
     azimuth_deg: float = 30.0  # 0 = in front of the body's canonical facing (+Z), 90 = its left side
-    elevation_deg: float = 5.0  # above the target
-    distance: float = 3.2  # metres from the target
-    fov_deg: float = 40.0  # vertical field of view
-    smoothing: float = 0.8  # 0..1: share of the previous target kept each frame (damps the pelvis' bob and sway)
-
-    def __post_init__(self):
-        if self.distance <= 0 or not 5.0 <= self.fov_deg <= 120.0 or not 0.0 <= self.smoothing < 1.0:
-            raise ValueError("distance > 0, fov_deg in [5, 120] and smoothing in [0, 1) are required")
+    elevation_deg: Elevation = 5.0  # above the target
+    distance: Positive = 3.2  # metres from the target
+    fov_deg: FieldOfView = 40.0  # vertical field of view
+    smoothing: Annotated[float, Interval(ge=0, lt=1)] = 0.8  # share of the previous target kept each frame (damps the pelvis' bob and sway)
 
 
 def follow_cameras(body: Body, poses: list[Pose], size: int, cfg: FollowCameraConfig) -> list:
@@ -88,16 +87,12 @@ def follow_cameras(body: Body, poses: list[Pose], size: int, cfg: FollowCameraCo
 class AnimateConfig:
     """animate/<subject>/<motion>: `walk` (Anny's walk cycle) or data/<subject>/motions/<motion>.{bvh,npz,json}."""
 
-    size: int = 256  # frame width and height (px)
-    fps: float = 15.0  # frames per second of the video (the motion is resampled to it)
-    seconds: float = 2.0  # length of the video: the motion loops (moving on) or is cut; 0 = the motion's own length
+    size: Annotated[int, Interval(ge=16, le=2048)] = 256  # frame width and height (px)
+    fps: Annotated[float, Interval(ge=1, le=60)] = 15.0  # frames per second of the video (the motion is resampled to it)
+    seconds: NonNegative = 2.0  # length of the video: the motion loops (moving on) or is cut; 0 = the motion's own length
     camera: FollowCameraConfig = field(default_factory=FollowCameraConfig)
     posed: PosedRenderConfig = field(default_factory=PosedRenderConfig)
-    background: tuple[float, float, float] = (1.0, 1.0, 1.0)  # RGB in [0, 1]
-
-    def __post_init__(self):
-        if not 16 <= self.size <= 2048 or not 1.0 <= self.fps <= 60.0 or self.seconds < 0:
-            raise ValueError("size in [16, 2048], fps in [1, 60] and seconds >= 0 are required")
+    background: tuple[Fraction, Fraction, Fraction] = (1.0, 1.0, 1.0)  # RGB in [0, 1]
 
 
 def animate(avatar: Avatar, motion, cfg: AnimateConfig, render_cfg: RenderConfig) -> tuple[list[np.ndarray], list[Pose]]:

@@ -12,12 +12,15 @@ So one renderer serves the canonical turntable, animation and reenactment.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Annotated
 
 import numpy as np
 import torch
+from annotated_types import Ge, Interval
 from torch import nn
 
 from pfavatar.body.posed_space import PosedSpace
+from pfavatar.config import NonNegative
 from pfavatar.nerf.field import AvatarField, grid_shape
 
 
@@ -25,15 +28,9 @@ from pfavatar.nerf.field import AvatarField, grid_shape
 class PosedRenderConfig:
     """How posed space maps to the canonical avatar."""
 
-    max_distance: float = 0.08  # posed points farther than this from the posed body surface are empty (m)
-    round_trip_tolerance: float = 0.0  # > 0: drop points whose canonical image does not skin back within this (m; touching parts)
-    occupancy_resolution: int = 64  # posed-space occupancy cells along the longest side of the posed body's box
-
-    def __post_init__(self):
-        if not 0.0 < self.max_distance <= 0.5:
-            raise ValueError(f"max_distance must be in (0, 0.5] m, got {self.max_distance}")
-        if self.round_trip_tolerance < 0 or self.occupancy_resolution < 4:
-            raise ValueError("round_trip_tolerance >= 0 and occupancy_resolution >= 4 are required")
+    max_distance: Annotated[float, Interval(gt=0, le=0.5)] = 0.08  # posed points farther than this from the posed body surface are empty (m)
+    round_trip_tolerance: NonNegative = 0.0  # > 0: drop points whose canonical image does not skin back within this (m; touching parts)
+    occupancy_resolution: Annotated[int, Ge(4)] = 64  # posed-space occupancy cells along the longest side of the posed body's box
 
 
 class PosedField(nn.Module):

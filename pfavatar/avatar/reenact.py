@@ -15,9 +15,11 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass, field
+from typing import Annotated
 
 import numpy as np
 import torch
+from annotated_types import Interval
 
 from pfavatar.avatar.animation import Avatar, render_posed
 from pfavatar.avatar.posed import PosedRenderConfig
@@ -25,6 +27,7 @@ from pfavatar.body import kinematics as kin
 from pfavatar.body.camera import Camera
 from pfavatar.body.fit import FitConfig, PhotoInput, fit_album
 from pfavatar.body.model import Body, Pose
+from pfavatar.config import Count, Fraction, NonNegative, Positive
 from pfavatar.errors import InputError
 from pfavatar.preprocess.pose import PoseConfig
 
@@ -35,13 +38,9 @@ log = logging.getLogger(__name__)
 class OneEuroConfig:
     """One-Euro filter in frame units (cut-offs in cycles per frame)."""
 
-    min_cutoff: float = 0.004  # cut-off at rest: lower = smoother when still
-    beta: float = 0.7  # how fast the cut-off grows with speed: higher = less lag in fast motion
-    d_cutoff: float = 1.0  # cut-off of the speed estimate
-
-    def __post_init__(self):
-        if self.min_cutoff <= 0 or self.beta < 0 or self.d_cutoff <= 0:
-            raise ValueError("min_cutoff > 0, beta >= 0 and d_cutoff > 0 are required")
+    min_cutoff: Positive = 0.004  # cut-off at rest: lower = smoother when still
+    beta: NonNegative = 0.7  # how fast the cut-off grows with speed: higher = less lag in fast motion
+    d_cutoff: Positive = 1.0  # cut-off of the speed estimate
 
 
 def one_euro(signal: np.ndarray, cfg: OneEuroConfig = OneEuroConfig()) -> np.ndarray:
@@ -85,17 +84,13 @@ def hold_missing(items: list) -> list:
 class ReenactConfig:
     """reenact/<subject>/<video>: data/<subject>/videos/<video>.mp4|.mov|.webm drives the avatar."""
 
-    size: int = 256  # longer side of the rendered avatar frames (px)
-    max_frames: int = 300  # frames read from the video (longer videos are cut)
+    size: Annotated[int, Interval(ge=16, le=2048)] = 256  # longer side of the rendered avatar frames (px)
+    max_frames: Count = 300  # frames read from the video (longer videos are cut)
     pose: PoseConfig = field(default_factory=lambda: PoseConfig(hands=False, min_keypoints=6))
     fit: FitConfig = field(default_factory=lambda: FitConfig(fit_shape=False, refine_rounds=0))
     smoothing: OneEuroConfig = field(default_factory=OneEuroConfig)
     posed: PosedRenderConfig = field(default_factory=PosedRenderConfig)
-    background: tuple[float, float, float] = (1.0, 1.0, 1.0)  # RGB of the avatar frames' background
-
-    def __post_init__(self):
-        if not 16 <= self.size <= 2048 or self.max_frames < 1:
-            raise ValueError("size in [16, 2048] and max_frames >= 1 are required")
+    background: tuple[Fraction, Fraction, Fraction] = (1.0, 1.0, 1.0)  # RGB of the avatar frames' background
 
 
 def read_video(path, max_frames: int) -> tuple[list[np.ndarray], float]:

@@ -14,22 +14,24 @@ import logging
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
+from typing import Annotated, Callable
 
 import numpy as np
 import torch
+from annotated_types import Ge
 from tqdm import tqdm
 
 from pfavatar.avatar.album import AlbumConfig, AlbumTerm
 from pfavatar.avatar.geo import GeoConfig, GeoSampler, geo_loss
 from pfavatar.avatar.schedules import Schedulable, ScheduleConfig, int_at, value_at
 from pfavatar.avatar.sds import NoisePredictor, SDSConfig, sds_loss, timestep_range
-from pfavatar.avatar.state import has_state, load_state, save_state
+from pfavatar.io.train_state import has_state, load_state, save_state
 from pfavatar.body.camera import Camera
 from pfavatar.body.sampler import CameraSampler, CameraSamplerConfig
+from pfavatar.config import Count, NonNegative, NonNegativeInt, Positive
 from pfavatar.nerf.config import NerfConfig
 from pfavatar.nerf.field import AvatarField
-from pfavatar.nerf.fit import make_optimizer
+from pfavatar.nerf.field import make_optimizer
 from pfavatar.nerf.occupancy import OccupancyGrid
 from pfavatar.nerf.render import background_color, render
 
@@ -43,24 +45,24 @@ PART_PHRASES = {"body": "full body", "face": "close-up of the face", "left_hand"
 class TrainConfig:
     """Optimization schedule of the canonical avatar."""
 
-    steps: int = 3000  # optimizer steps
-    seed: int = 0  # seed of every random draw (cameras, timesteps, noise, ray batches)
-    lr: Schedulable = 0.01  # Adam learning rate of hash grid and MLPs (schedulable)
-    resolution: Schedulable = ScheduleConfig("step", ((0.0, 64.0), (0.25, 128.0), (0.5, 256.0), (0.75, 512.0)))  # NeRF render side in pixels (schedulable; multi-resolution)
-    unet_resolution: int = 512  # renders are upsampled to this side for the VAE/UNet
-    checkpoint_every: int = 500  # steps between resumable checkpoints (0 = only at the end)
-    validate_every: int = 500  # steps between validation renders (0 = never)
-    validation_size: int = 128  # side of validation renders
-    log_every: int = 25  # steps between log lines
+    steps: Count = 3000  # optimizer steps
+    seed: NonNegativeInt = 0  # seed of every random draw (cameras, timesteps, noise, ray batches)
+    lr: Schedulable[Positive] = 0.01  # Adam learning rate of hash grid and MLPs (schedulable)
+    resolution: Schedulable[Annotated[float, Ge(8)]] = ScheduleConfig("step", ((0.0, 64.0), (0.25, 128.0), (0.5, 256.0), (0.75, 512.0)))  # NeRF render side in pixels (schedulable; multi-resolution)
+    unet_resolution: Annotated[int, Ge(8)] = 512  # renders are upsampled to this side for the VAE/UNet
+    checkpoint_every: NonNegativeInt = 500  # steps between resumable checkpoints (0 = none; a finished run keeps none)
+    validate_every: NonNegativeInt = 500  # steps between validation renders (0 = never)
+    validation_size: Annotated[int, Ge(8)] = 128  # side of validation renders
+    log_every: Count = 25  # steps between log lines
 
 
 @dataclass(frozen=True)
 class WeightsConfig:
     """Loss weights, each schedulable over training."""
 
-    sds: Schedulable = 1.0  # weight of the 3D-SDS term
-    geo: Schedulable = 1.0  # multiplies geo.weight (lambda_geo)
-    album: Schedulable = 1.0  # weight of the album photometric + silhouette term
+    sds: Schedulable[NonNegative] = 1.0  # weight of the 3D-SDS term
+    geo: Schedulable[NonNegative] = 1.0  # multiplies geo.weight (lambda_geo)
+    album: Schedulable[NonNegative] = 1.0  # weight of the album photometric + silhouette term
 
 
 @dataclass(frozen=True)
@@ -96,7 +98,7 @@ class BoothAvatar:
     """Owns the field, its optimizer and the loss terms; `train` runs (or resumes) the loop."""
 
     def __init__(self, cfg: BoothAvatarConfig, nerf_cfg: NerfConfig, body, guidance=None, album: AlbumTerm | None = None,
-                 class_word: str = "person", token: str = "sks", predictor_factory: Callable | None = None):
+                 class_word: str = "person", token: str = "sks"):
         self.cfg, self.nerf_cfg, self.body, self.guidance, self.album = cfg, nerf_cfg, body, guidance, album
         self.class_word, self.token = class_word, token
         torch.manual_seed(cfg.train.seed)
@@ -114,10 +116,6 @@ class BoothAvatar:
         self.skipped = 0
         self.step = 0
         self._prompt_cache: dict[str, torch.Tensor] = {}
-        self.predictor_factory = predictor_factory or self._guidance_predictor
-        self.has_predictor = guidance is not None or predictor_factory is not None
-        # pixel-space predictors (predictor_factory without guidance) need a noise schedule
-        self.alphas_cumprod = None if guidance is None else guidance.alphas_cumprod
 
     # ---- SDS conditioning ----
     def _embed(self, prompt: str) -> torch.Tensor:
@@ -129,7 +127,7 @@ class BoothAvatar:
         p = self.cfg.prompt
         return p.template.format(token=self.token, class_word=self.class_word, view=view, part=PART_PHRASES.get(part, part))
 
-    def _guidance_predictor(self, sample, size: int, bg: torch.Tensor) -> NoisePredictor:
+    def predictor(self, sample, size: int, bg: torch.Tensor) -> NoisePredictor:
         """The personalized UNet (+ ControlNet on the skeleton map unless vanilla SDS) for this camera."""
         from pfavatar.body.skeleton import skeleton_map
 
@@ -157,13 +155,9 @@ class BoothAvatar:
         size = cfg.train.unet_resolution
         if res != size:
             img = torch.nn.functional.interpolate(img, size=(size, size), mode="bilinear", align_corners=False)
-        predictor = self.predictor_factory(sample, size, bg)
-        if self.guidance is not None:
-            x = self.guidance.encode_images(img)
-            abar, T = self.guidance.alphas_cumprod, self.guidance.num_train_timesteps
-        else:  # pixel-space predictors (the oracle test)
-            x = img * 2 - 1
-            abar, T = self.alphas_cumprod, len(self.alphas_cumprod)
+        predictor = self.predictor(sample, size, bg)
+        x = self.guidance.encode_images(img)
+        abar, T = self.guidance.alphas_cumprod, self.guidance.num_train_timesteps
         lo, hi = timestep_range(cfg.sds, step, total, T)
         t = torch.randint(lo, hi + 1, (1,), generator=self.gen)
         r = sds_loss(x, predictor, abar, t, value_at(cfg.sds.guidance_scale, step, total), cfg.sds.weighting,
@@ -183,7 +177,7 @@ class BoothAvatar:
         loss = torch.zeros(())
         row: dict = {"step": step, "lr": lr}
         w_sds = value_at(cfg.weights.sds, step, total)
-        if w_sds > 0 and self.has_predictor:
+        if w_sds > 0 and self.guidance is not None:
             l_sds, info = self.sds_term(step, total)
             loss = loss + w_sds * l_sds
             row.update(info)
@@ -217,9 +211,9 @@ class BoothAvatar:
 
     def train(self, work: Path, validate: Callable[[int], None] | None = None, stop_after: int | None = None,
               fingerprint: str = "") -> list[dict]:
-        """Run to `train.steps`, resuming from `work/state` when it was saved with the same
-        `fingerprint` (a hash of what the run depends on: a changed config or body fit starts
-        over). `stop_after` ends early (tests)."""
+        """Run to `train.steps`, resuming from `work/state` when an interrupted run saved it with
+        the same `fingerprint` (a hash of what the run depends on: a changed config, body or fit
+        starts over). `stop_after` ends early (tests)."""
         cfg = self.cfg.train
         state = Path(work) / "state"
         if has_state(state) and not has_state(state, fingerprint):
@@ -240,8 +234,8 @@ class BoothAvatar:
                          " ".join(f"{k} {v:.4g}" for k, v in row.items() if isinstance(v, float)))
             if validate is not None and cfg.validate_every and self.step % cfg.validate_every == 0:
                 validate(self.step)
-            if (cfg.checkpoint_every and self.step % cfg.checkpoint_every == 0) or self.step == cfg.steps:
-                self._save(state, fingerprint)
+            if cfg.checkpoint_every and self.step % cfg.checkpoint_every == 0 and self.step < cfg.steps:
+                self._save(state, fingerprint)  # never at the end: a finished run leaves nothing to resume
             if stop_after is not None and self.step >= stop_after:
                 break
         bar.close()

@@ -11,14 +11,17 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Annotated
 
 import cv2
 import numpy as np
 import torch
+from annotated_types import Ge, Interval
 
 from pfavatar.body.camera import Camera
 from pfavatar.body.motion import anny_walk
 from pfavatar.body.render import Light, render_mesh
+from pfavatar.config import FieldOfView, NonNegativeInt, Positive
 from pfavatar.io.atomic import write_json
 from pfavatar.nerf.export import write_video
 from pfavatar.synth.album import load_body
@@ -29,18 +32,14 @@ from pfavatar.synth.scene import background
 class SynthVideoConfig:
     """The walking video of a synthetic album's subject."""
 
-    seconds: float = 2.0  # video length (the walk cycle loops, moving on)
-    fps: float = 10.0  # frames per second
-    width: int = 320  # frame width (px)
-    height: int = 256  # frame height (px)
+    seconds: Annotated[float, Interval(ge=0.2, le=60)] = 2.0  # video length (the walk cycle loops, moving on)
+    fps: Annotated[float, Interval(ge=1, le=60)] = 10.0  # frames per second
+    width: Annotated[int, Ge(32)] = 320  # frame width (px)
+    height: Annotated[int, Ge(32)] = 256  # frame height (px)
     azimuth_deg: float = 50.0  # camera direction from the middle of the walk (0 = in front of the walker)
-    distance: float = 4.5  # camera distance from the middle of the walk (m)
-    fov_deg: float = 40.0  # vertical field of view
-    seed: int = 0  # background clutter
-
-    def __post_init__(self):
-        if not 0.2 <= self.seconds <= 60 or not 1 <= self.fps <= 60 or self.width < 32 or self.height < 32:
-            raise ValueError("seconds in [0.2, 60], fps in [1, 60] and frame sizes >= 32 are required")
+    distance: Positive = 4.5  # camera distance from the middle of the walk (m)
+    fov_deg: FieldOfView = 40.0  # vertical field of view
+    seed: NonNegativeInt = 0  # background clutter
 
 
 def generate_video(album: Path, out: Path, cfg: SynthVideoConfig = SynthVideoConfig()) -> dict:

@@ -31,10 +31,13 @@ rule animate:
     output:
         directory("animate/{subject}/{motion}"),
     params:
-        cfg=stage_params("animate"),
-        nerf=stage_params("nerf"),
-        body=stage_params("body"),
+        cfg=stage_json("animate"),
+        nerf=stage_json("nerf"),
+        body=stage_json("body"),
+        digest=digests("animate", "nerf", "body"),
         spec=lambda wc, input: input.motion[0] if input.motion else "walk",
+    conda:
+        "../../envs/pfavatar.yaml"
     log:
         "logs/animate/{subject}/{motion}.log",
     benchmark:
@@ -44,7 +47,7 @@ rule animate:
         mem_mb=4000,
         gpu=1,
     shell:
-        "{PY} pfavatar.entry.animate --params {params.cfg:q} --nerf {params.nerf:q} --body {params.body:q}"
+        "python -m pfavatar.entry.animate --params {params.cfg:q} --nerf {params.nerf:q} --body {params.body:q}"
         " --avatar {input.avatar} --motion {params.spec:q} --threads {threads} --out {output} --log {log}"
 
 
@@ -54,7 +57,10 @@ rule synth_video:
     output:
         directory("data/synth_video/{name}/{video}"),
     params:
-        cfg=lambda wc: json.dumps(settings.stage_dict(config, "synth_video", wc.name if wc.name in (config.get("subjects") or {}) else None), sort_keys=True),
+        cfg=stage_json("synth_video", subject=synth_subject),
+        digest=digests("synth_video", subject=synth_subject),
+    conda:
+        "../../envs/pfavatar.yaml"
     log:
         "logs/synth_video/{name}/{video}.log",
     benchmark:
@@ -63,7 +69,7 @@ rule synth_video:
     resources:
         mem_mb=2000,
     shell:
-        "{PY} pfavatar.entry.synth_video --params {params.cfg:q} --album {input.album} --threads {threads} --out {output} --log {log}"
+        "python -m pfavatar.entry.synth_video --params {params.cfg:q} --album {input.album} --threads {threads} --out {output} --log {log}"
 
 
 def reenact_video(wildcards):
@@ -92,10 +98,13 @@ rule reenact:
     output:
         directory("reenact/{subject}/{video}"),
     params:
-        cfg=stage_params("reenact"),
-        nerf=stage_params("nerf"),
-        body=stage_params("body"),
+        cfg=stage_json("reenact"),
+        nerf=stage_json("nerf"),
+        body=stage_json("body"),
+        digest=digests("reenact", "nerf", "body"),
         video=_video_args,
+    conda:
+        "../../envs/pfavatar.yaml"
     log:
         "logs/reenact/{subject}/{video}.log",
     benchmark:
@@ -105,5 +114,5 @@ rule reenact:
         mem_mb=4000,
         gpu=1,
     shell:
-        "{PY} pfavatar.entry.reenact --params {params.cfg:q} --nerf {params.nerf:q} --body {params.body:q}"
+        "python -m pfavatar.entry.reenact --params {params.cfg:q} --nerf {params.nerf:q} --body {params.body:q}"
         " --avatar {input.avatar} {params.video} --threads {threads} --out {output} --log {log}"
