@@ -62,7 +62,7 @@ def render_posed(avatar: Avatar, pose: Pose, camera, render_cfg: RenderConfig, p
 class FollowCameraConfig:
     """A camera that follows the body: fixed direction and distance, aimed at the moving pelvis."""
 
-    azimuth_deg: float = 30.0  # 0 = in front of the body's canonical facing (+Z), 90 = its left side
+    azimuth_deg: Annotated[float, Interval(ge=-360, le=360)] = 30.0  # 0 = in front of the body's canonical facing (+Z), 90 = its left side
     elevation_deg: Elevation = 5.0  # above the target
     distance: Positive = 3.2  # metres from the target
     fov_deg: FieldOfView = 40.0  # vertical field of view

@@ -36,7 +36,7 @@ class SynthVideoConfig:
     fps: Annotated[float, Interval(ge=1, le=60)] = 10.0  # frames per second
     width: Annotated[int, Ge(32)] = 320  # frame width (px)
     height: Annotated[int, Ge(32)] = 256  # frame height (px)
-    azimuth_deg: float = 50.0  # camera direction from the middle of the walk (0 = in front of the walker)
+    azimuth_deg: Annotated[float, Interval(ge=-360, le=360)] = 50.0  # camera direction from the middle of the walk (0 = in front of the walker)
     distance: Positive = 4.5  # camera distance from the middle of the walk (m)
     fov_deg: FieldOfView = 40.0  # vertical field of view
     seed: NonNegativeInt = 0  # background clutter
