@@ -6,8 +6,9 @@ Anny is Z-up, faces -Y, its left is +X; `ANNY_TO_WORLD` turns that into the worl
 proportions; each in [0, 1], default 0.5). The body keypoints come from Anny's COCO
 regressor (neck = mid-shoulders), the hands from its finger joints plus fingertip vertices,
 the part labels from its body-part segmentation (head incl. eyes and mouth, hands, feet).
-Anny's own walk cycle (MPFB "crappy_experimental_female") drives IK controllers of another
-rig, so it is not used; `pfavatar.body.poses.walk_cycle` is a forward-kinematic one.
+Anny's own walk cycle (MPFB "crappy_experimental_female") drives IK controllers of an MPFB rig;
+`pfavatar.body.motion.anny_walk` retargets it (two-bone IK). `pfavatar.body.poses.walk_pose` is a
+simpler forward-kinematic one (synthetic album photos).
 """
 
 from __future__ import annotations
