@@ -13,6 +13,7 @@ $(STAMP): envs/requirements.txt envs/requirements-nodeps.txt pyproject.toml
 	$(BIN)/pip install --quiet -r envs/requirements.txt
 	$(BIN)/pip install --quiet --no-deps -r envs/requirements-nodeps.txt
 	$(BIN)/pip install --quiet --no-deps -e .
+	npm install --silent --no-save --prefix $(VENV)/node gltf-validator@2.0.0-dev.3.10
 	touch $(STAMP)
 
 setup: $(STAMP)

@@ -77,6 +77,7 @@ dependencies:
       - PuLP==3.3.2
       - pydantic==2.14.4
       - pydantic_core==2.50.5
+      - pygltflib==1.16.5
       - Pygments==2.21.0
       - pyparsing==3.3.3
       - pytest==9.2.0

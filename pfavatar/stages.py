@@ -25,6 +25,9 @@ STAGES: dict[str, str] = {
     "render": "pfavatar.avatar.render:RenderOutputsConfig",
     "tryon": "pfavatar.avatar.tryon:TryOnConfig",
     "evaluate": "pfavatar.evaluate.models:EvaluateConfig",
+    "animate": "pfavatar.avatar.animation:AnimateConfig",
+    "synth_video": "pfavatar.synth.video:SynthVideoConfig",
+    "reenact": "pfavatar.avatar.reenact:ReenactConfig",
 }
 
 

@@ -320,3 +320,41 @@ def stage_runs(wildcards):
 
 def table_backends(wildcards):
     return json.dumps({s: settings.stage_config(config, "diffusion", s).base_model for s in table_subjects(wildcards)})
+
+
+# ---- motions and videos that drive the avatar ----
+
+MOTION_FORMATS = (".bvh", ".npz", ".json")
+VIDEO_FORMATS = (".mp4", ".mov", ".webm")
+
+
+def motion_file(wildcards):
+    """The motion's file (a list, empty for the built-in walk): a subject's own before the shared ones."""
+    for folder in (ROOT / PATHS.data / wildcards.subject / "motions", ROOT / PATHS.data / "motions"):
+        for ext in MOTION_FORMATS:
+            if (folder / f"{wildcards.motion}{ext}").is_file():
+                return [str(folder / f"{wildcards.motion}{ext}")]
+    if wildcards.motion == "walk":
+        return []
+    raise WorkflowError(f"motion {wildcards.motion!r}: no data/{wildcards.subject}/motions/{wildcards.motion}.(bvh|npz|json)"
+                        f" nor data/motions/{wildcards.motion}.*, and not the built-in 'walk'")
+
+
+def reenact_video(wildcards):
+    """The user's video file, or for a synthetic subject without one, its synthetic walking video's folder."""
+    for ext in VIDEO_FORMATS:
+        path = ROOT / PATHS.data / wildcards.subject / "videos" / f"{wildcards.video}{ext}"
+        if path.is_file():
+            return [str(path)]
+    name = synth_name(wildcards.subject)
+    if name:
+        return [f"data/synth_video/{name}/{wildcards.video}"]
+    raise WorkflowError(f"reenact: no data/{wildcards.subject}/videos/{wildcards.video}.(mp4|mov|webm)")
+
+
+def video_args(wildcards, input):
+    """The entry point's video arguments: a file, or a synthetic video's folder (video + truth)."""
+    path = input.video[0]
+    if Path(path).is_dir() or not Path(path).suffix:
+        return f"--video {path}/video.mp4 --truth {path}/truth.json"
+    return f"--video {path}"

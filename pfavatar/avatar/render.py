@@ -1,4 +1,4 @@
-"""What `avatar/<subject>` holds: GT-protocol views, turntable, GLB, evaluation, one-page summary.
+"""What `avatar/<subject>` holds: GT-protocol views, turntable, GLB (plain and rigged), evaluation, one-page summary.
 
 The 4 views use the ground-truth cameras of a synthetic album when it has them (so the
 evaluation compares like with like), else the same protocol (yaw 0/90/180/270, whole body in
@@ -36,8 +36,13 @@ class RenderOutputsConfig:
     view_size: Annotated[int, Ge(16)] = 512  # side of the 4 GT-protocol views (PuzzleIOI: 512)
     turntable: bool = True  # write turntable.mp4
     mesh: bool = True  # write avatar.glb (marching cubes with vertex colours)
+    rigged: bool = True  # also write avatar_rigged.glb: that mesh skinned to the body's skeleton, with the walk cycle as its animation
     evaluate: bool = True  # evaluation.json against the album's GT views (synthetic albums)
     evaluate_body_init: bool = True  # also score the body-only initialisation (the untrained field), for comparison
+
+    def __post_init__(self):
+        if self.rigged and not self.mesh:
+            raise ValueError("rigged: true needs mesh: true (the rigged GLB skins that mesh)")
 
 
 def load_avatar(folder: Path, body_cfg):
@@ -53,9 +58,10 @@ def avatar_body(avatar_json: Path, body_cfg):
     return body_model(body_cfg).build(fitted["shape"], CanonicalPose(**fitted["canonical"]))
 
 
-def write_avatar_files(folder: Path, field, occupancy, cams: list[Camera], cfg: RenderOutputsConfig, nerf_cfg) -> list[dict]:
-    """views/rgb_*.png, mask_*.png and cameras.json (yaws 0/90/180/270), turntable.mp4 and
-    avatar.glb as configured; returns the rendered views (`render_cameras`' dicts)."""
+def write_avatar_files(folder: Path, field, occupancy, cams: list[Camera], cfg: RenderOutputsConfig, nerf_cfg, body) -> list[dict]:
+    """views/rgb_*.png, mask_*.png and cameras.json (yaws 0/90/180/270), turntable.mp4,
+    avatar.glb and avatar_rigged.glb (skinned to `body`, walking) as configured; returns the
+    rendered views (`render_cameras`' dicts)."""
     with torch.no_grad():
         views = render_cameras(field, occupancy, cams, nerf_cfg)
     (folder / "views").mkdir(exist_ok=True)
@@ -68,6 +74,12 @@ def write_avatar_files(folder: Path, field, occupancy, cams: list[Camera], cfg: 
     if cfg.mesh:
         v, f, c = extract_mesh(field, nerf_cfg.export.mesh_resolution, nerf_cfg.export.mesh_density_level)
         write_glb(folder / "avatar.glb", v, f, c)
+        if cfg.rigged:
+            from pfavatar.avatar.rigged import write_rigged_glb
+            from pfavatar.body.motion import anny_walk
+
+            walk = anny_walk(body, nerf_cfg.export.turntable_fps)
+            write_rigged_glb(folder / "avatar_rigged.glb", v, f, c, body, walk.poses, walk.fps)
     return views
 
 

@@ -1,9 +1,9 @@
 """Rule `render`: the finished avatar -> avatar/<subject>/.
 
 avatar.safetensors + avatar.json (the canonical NeRF), views/rgb_{000,090,180,270}.png and
-mask_*.png (512 px, GT protocol), turntable.mp4, avatar.glb, evaluation.json (PSNR/SSIM/mask IoU
-against the GT views of a synthetic album, and of the body-only initialisation), summary.png,
-manifest.json.
+mask_*.png (512 px, GT protocol), turntable.mp4, avatar.glb, avatar_rigged.glb (skinned to the
+body's skeleton, with the walk cycle), evaluation.json (PSNR/SSIM/mask IoU against the GT views
+of a synthetic album, and of the body-only initialisation), summary.png, manifest.json.
 """
 
 import json
@@ -53,7 +53,7 @@ def main(argv=None):
     with atomic_dir(args.out) as tmp:
         for name in ("avatar.safetensors", "avatar.json", "loss_curves.png", "album_report.json", "history.json"):
             shutil.copy2(src / name, tmp / name)
-        views = write_avatar_files(tmp, field, occupancy, cams, cfg, nerf_cfg)
+        views = write_avatar_files(tmp, field, occupancy, cams, cfg, nerf_cfg, body)
         if gt_folder is not None:
             gts = load_gt(gt_folder, cfg.view_size)
             evaluation = {"avatar": evaluate_views([(v["rgb"], v["alpha"]) for v in views], gts)}
