@@ -21,7 +21,7 @@ import numpy as np
 import torch
 import yaml
 
-from pfavatar.body.cache import cache_dir
+from pfavatar.body.cache import build_lock, cache_dir
 from pfavatar.body.model import NUM_BODY_KP, NUM_HAND_KP, PARTS, BodyModel, RestBody
 
 log = logging.getLogger(__name__)
@@ -62,7 +62,8 @@ def load_anny(topology: str = "anny"):
 
     set_anny_cache_path(cache_dir("anny"))
     t0 = time.time()
-    model = anny.Anny(topology=topology, skinning_method="lbs")
+    with build_lock("anny"):
+        model = anny.Anny(topology=topology, skinning_method="lbs")
     log.info("Anny model ready in %.1f s (cache %s)", time.time() - t0, cache_dir("anny"))
     return model
 

@@ -77,3 +77,28 @@ def test_unknown_shape_parameter_is_an_error():
 
     with pytest.raises(ValueError, match="unknown Anny phenotype"):
         AnnyModel().rest({"wingspan": 1.0})
+
+
+def test_cache_build_lock_serialises_builders(tmp_path, monkeypatch):
+    """Two builders of one cache take turns (parallel rules of a fresh results folder)."""
+    import threading
+    import time
+
+    from pfavatar.body.cache import build_lock
+
+    monkeypatch.setenv("PFAVATAR_CACHE", str(tmp_path))
+    spans = []
+
+    def build():
+        with build_lock("anny"):
+            start = time.monotonic()
+            time.sleep(0.2)
+            spans.append((start, time.monotonic()))
+
+    threads = [threading.Thread(target=build) for _ in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    (a0, a1), (b0, b1) = sorted(spans)
+    assert b0 >= a1
