@@ -8,6 +8,7 @@ subjects:
     class_word: woman               # the class noun in captions and prior prompts
     attributes: []                  # extra caption words, e.g. ["red jacket", "long black hair"]
     profile: demo                   # a profile below: small, fast settings
+    height_m: 0.0                   # the person's stature in metres (absolute size cannot be seen in photos); the body fit holds it. 0 = unknown
     overrides: {}                   # per-stage overrides for this subject, e.g. {pose: {min_visibility: 0.6}}
   # The synth5 benchmark set: five synthetic subjects that differ in gender, age, weight, height,
   # outfit pattern, framing mix and occluders (everything else is drawn from the album name).
@@ -48,7 +49,8 @@ paths:
 bench:                            # benchmark sets: snakemake --cores 2 bench/<set> -> bench/<set>/table.md + table.csv; tables/<set> -> the paper's tables
   sets:                           # set name -> its subjects (each under subjects:); one table row per subject, plus their mean
     synth5: [synth5_a, synth5_b, synth5_c, synth5_d, synth5_e]
-  variants: []                    # the variants snakemake tables/<set> runs (each under variants:); [] = all of them
+  variants: [full, no_head_data, dreambooth, vanilla_sds, no_geo, single_resolution, no_album]  # the ablations snakemake tables/<set> runs (each under variants:); [] = every variant
+  tracks: [blind, height, gt_body]  # what the body fit is given (each under variants:): a row group each in bench/<set> and tables/<set>
 
 variants:                         # ablation overlays of stage settings, applied last (subject settings <- variant); only
                                   # diffusion, priors, controlbooth, nerf, boothavatar, render, evaluate may change. A stage whose
@@ -75,6 +77,15 @@ variants:                         # ablation overlays of stage settings, applied
   no_album:                         # without the album photometric term (beyond the paper)
     boothavatar: {album: {enabled: false}}
     render: *ablation_render
+  # Tracks (bench.tracks): what the body fit is given. On a subject without height_m, `blind` is the default run.
+  blind:                            # nothing given: what an anonymous album gets
+    boothavatar: {album: {fit: {height_m: 0.0}}}
+  height:                           # a synthetic album's true stature, as its owner would type it (to the centimetre)
+    boothavatar: {album: {fit: {given: stature}}}
+  gt_body:                          # a synthetic album's true body shape; poses and cameras fitted (the paper's and PuzzleAvatar's protocol)
+    boothavatar: {album: {fit: {given: shape}}}
+  oracle:                           # a synthetic album's true shape, poses and cameras (separates fitting error from fusion error)
+    boothavatar: {album: {fit: {source: ground_truth}}}
 
 profiles:
   demo:                             # small, fast settings: the whole demo runs in minutes on a laptop CPU
@@ -325,6 +336,8 @@ boothavatar:                # stage 2: distil the canonical NeRF avatar -> booth
     enabled: true           # photometric + silhouette loss on fitted photos (false = ablation)
     fit:                    # the album body fit (rule bodyfit -> bodyfit/<subject>/): one shape, per-photo pose + camera, on keypoints and masks
       source: fitted        # fitted | ground_truth (a synthetic album's true poses, cameras and shape: the oracle; refused for real albums)
+      height_m: 0.0         # the person's stature, crown to sole (m), held by the fit while the rest of the shape is fitted; 0 = unknown. Usually set as subjects.<s>.height_m
+      given: nothing        # nothing | stature | shape: what a synthetic album's ground truth gives a fitted run (its stature to the cm, or its whole body shape); refused for real albums
       fov_deg: 50.0         # vertical field of view assumed for the photos (degrees)
       yaw_starts: 4         # facing hypotheses tried per photo
       global_iters: 60      # Adam iterations on the camera only

@@ -10,7 +10,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
+
+from annotated_types import Interval
 
 from pfavatar.config import SAFE_NAME, check_subject_name, config_hash, deep_merge, from_dict, to_dict
 from pfavatar.errors import ConfigError
@@ -30,7 +32,12 @@ class SubjectConfig:
     class_word: str = "person"
     attributes: tuple[str, ...] = ()
     profile: str = ""
+    height_m: Annotated[float, Interval(ge=0, le=2.6)] = 0.0  # the person's stature (m), held by the body fit; 0 = unknown
     overrides: dict[str, Any] = field(default_factory=dict)
+
+
+# Subject facts that are stage settings: where each lands (defaults <- profile <- these <- overrides).
+SUBJECT_FACTS = {"height_m": ("boothavatar", "album", "fit", "height_m")}
 
 
 @dataclass(frozen=True)
@@ -43,6 +50,7 @@ class PathsConfig:
 class BenchConfig:
     sets: dict[str, tuple[str, ...]] = field(default_factory=dict)  # benchmark set name -> its subjects (each under subjects:)
     variants: tuple[str, ...] = ()  # the variants tables/<set> runs, in table order (each under variants:); () = all
+    tracks: tuple[str, ...] = ("blind", "height", "gt_body")  # the variants bench/<set> and tables/<set> give a row group each: what the body fit is given
 
 
 def bench_config(config: dict) -> BenchConfig:
@@ -59,15 +67,18 @@ def bench_config(config: dict) -> BenchConfig:
                 raise ConfigError(f"bench.sets.{name}: {subject!r} is not under subjects:")
         if len(set(members)) != len(members):
             raise ConfigError(f"bench.sets.{name}: lists a subject twice")
-    for variant in bench.variants:
-        if variant not in (config.get("variants") or {}):
-            raise ConfigError(f"bench.variants: {variant!r} is not under variants:")
+    for key in ("variants", "tracks"):
+        for variant in getattr(bench, key):
+            if variant not in (config.get("variants") or {}):
+                raise ConfigError(f"bench.{key}: {variant!r} is not under variants:")
     return bench
 
 
 def table_variants(config: dict) -> tuple[str, ...]:
-    """The variants the tables run: bench.variants, or every variant in config order."""
-    return bench_config(config).variants or variant_names(config)
+    """The variants the tables run: bench.variants (or every variant in config order), then the
+    tracks."""
+    bench = bench_config(config)
+    return tuple(dict.fromkeys((*(bench.variants or variant_names(config)), *bench.tracks)))
 
 
 def subject_config(config: dict, subject: str) -> SubjectConfig:
@@ -132,6 +143,12 @@ def stage_dict(config: dict, stage: str, subject: str | None = None, variant: st
                 if key not in STAGES:
                     raise ConfigError(f"profiles.{sub.profile}.{key}: unknown stage")
             merged = deep_merge(merged, profile.get(stage))
+        for fact, (target, *keys) in SUBJECT_FACTS.items():
+            value = getattr(sub, fact)
+            if target == stage and value:
+                for key in reversed(keys):
+                    value = {key: value}
+                merged = deep_merge(merged, value)
         merged = deep_merge(merged, sub.overrides.get(stage))
     if variant is not None:
         merged = deep_merge(merged, variant_overlay(config, variant, subject).get(stage))

@@ -257,6 +257,17 @@ def bench_subjects(wildcards):
     return sets[wildcards.bench_set]
 
 
+def bench_routes(wildcards):
+    """{track: {subject: {stage: output folder}}} of a benchmark set (config `bench.tracks`)."""
+    return {t: {s: {st: variant_plan.stage_path(config, st, s, t) for st in variant_plan.STAGES}
+                for s in bench_subjects(wildcards)} for t in settings.bench_config(config).tracks}
+
+
+def bench_inputs(wildcards):
+    """The finished avatar and body fit of every subject under every track."""
+    return sorted({r[st] for subjects in bench_routes(wildcards).values() for r in subjects.values() for st in ("render", "bodyfit")})
+
+
 # ---- try-on edits ----
 
 def _tryon_section(wildcards):

@@ -152,7 +152,7 @@ def _unpack(v: np.ndarray, J: int, template: Camera) -> tuple[Pose, Camera]:
 def track(body: Body, model, keypoints: list[np.ndarray | None], width: int, height: int, cfg: ReenactConfig) -> Track:
     """Fit every frame with a person (shape fixed to `body`'s), hold the others, smooth in time."""
     idx = [i for i, k in enumerate(keypoints) if k is not None]
-    photos = [PhotoInput(f"frame_{i:05d}", keypoints[i], width, height, None, float(max(width, height))) for i in idx]
+    photos = [PhotoInput(f"frame_{i:05d}", keypoints[i], width, height, focal_px=float(max(width, height))) for i in idx]
     fit = fit_album(model, dict(body.shape), body.canonical_pose, photos, cfg.fit) if photos else None
     fitted: list = [None] * len(keypoints)
     for i, pf in zip(idx, fit.photos if fit else []):

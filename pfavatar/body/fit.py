@@ -35,7 +35,7 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Annotated, Literal
 
 import cv2
@@ -45,11 +45,14 @@ from annotated_types import Ge, Interval
 
 from pfavatar.body import kinematics as kin
 from pfavatar.body.camera import Camera, look_at, orbit_eye
+from pfavatar.body.facing import SurfaceColours, consensus_choice, mirrored, surface_colours
 from pfavatar.body.model import NUM_BODY_KP, Body, BodyModel, CanonicalPose, Pose
 from pfavatar.body.raster import rasterize
 from pfavatar.config import Count, Fraction, NonNegative, NonNegativeInt, Positive
 
 log = logging.getLogger(__name__)
+
+STATURE_SCALE = 0.005  # m: a stature this far from the given height costs as much as a photo's whole keypoint term
 
 # Joints whose rotations are fitted (semantic names, see pfavatar.body.model.SEMANTIC_JOINTS).
 # The pelvis is left out: its rotation is the camera's.
@@ -64,8 +67,13 @@ class FitConfig:
     """Album body fit: shared shape + per-photo pose and camera."""
 
     source: Literal["fitted", "ground_truth"] = "fitted"  # ground_truth: a synthetic album's true poses/cameras/shape (the oracle)
+    height_m: Annotated[float, Interval(ge=0, le=2.6)] = 0.0  # the person's stature, crown to sole (m), held by the fit; 0 = unknown (fitted). Set by subjects.<s>.height_m
+    given: Literal["nothing", "stature", "shape"] = "nothing"  # what a synthetic album's ground truth gives a fitted run: its stature as typed (to the cm), or its whole body shape
     fov_deg: Annotated[float, Interval(gt=5, lt=150)] = 50.0  # vertical field of view assumed when a photo gives no focal length (degrees)
     yaw_starts: Count = 4  # facing hypotheses per photo (evenly spaced)
+    mirror_hypotheses: bool = True  # also try each photo's keypoints with left and right swapped (detectors often swap them on back views)
+    hypothesis_margin: NonNegative = 0.5  # hypotheses whose keypoint loss is within this fraction of the best are decided by the album's colours
+    max_colour_disagreement: Positive = 2.0  # photos whose colours disagree with the other photos' on the shared surface by more than this x the album's median are dropped
     global_iters: NonNegativeInt = 60  # Adam iterations on the camera only
     pose_iters: NonNegativeInt = 150  # then on camera + body pose (keypoints)
     refine_iters: NonNegativeInt = 120  # per refinement round: camera + pose (+ shape) on keypoints and silhouettes
@@ -98,6 +106,7 @@ class PhotoInput:
     width: int
     height: int
     mask: np.ndarray | None = None  # person mask (any size, same aspect), > 0.5 = person
+    image: np.ndarray | None = None  # the photo, RGB in [0, 1] (any size, same aspect): decides the facing by colour
     focal_px: float | None = None  # focal length in pixels at (width, height), e.g. from EXIF
 
 
@@ -110,6 +119,7 @@ class PhotoFit:
     keypoint_error_px: float = float("nan")
     keypoints_used: int = 0
     silhouette_iou: float = float("nan")  # fitted body vs person mask
+    facing: dict = field(default_factory=dict)  # the chosen facing hypothesis, and how far its colours are from the other photos'
     used: bool = False
     reason: str = ""
 
@@ -118,7 +128,8 @@ class PhotoFit:
         if self.pose is not None:
             row.update(camera=self.camera.to_json(), width=self.camera.width, height=self.camera.height,
                        pose=self.pose.to_json(body.joint_names), keypoint_error=round(self.keypoint_error, 5),
-                       keypoint_error_px=round(self.keypoint_error_px, 3), silhouette_iou=round(self.silhouette_iou, 4))
+                       keypoint_error_px=round(self.keypoint_error_px, 3), silhouette_iou=round(self.silhouette_iou, 4),
+                       facing=self.facing)
         if self.reason:
             row["reason"] = self.reason
         return row
@@ -129,9 +140,11 @@ class AlbumFit:
     body: Body  # the fitted canonical body (shared shape)
     photos: list[PhotoFit]
     source: str = "fitted"
+    stature: dict = field(default_factory=dict)  # {"value_m", "given_m", "source": given | fitted | ground_truth}
 
     def to_json(self) -> dict:
-        return {"source": self.source, "body": self.body.to_json(), "photos": [p.to_json(self.body) for p in self.photos]}
+        return {"source": self.source, "body": self.body.to_json(), "stature": self.stature,
+                "photos": [p.to_json(self.body) for p in self.photos]}
 
     def by_id(self) -> dict[str, PhotoFit]:
         return {p.id: p for p in self.photos}
@@ -151,8 +164,8 @@ class AlbumFit:
                 Camera.from_json(r["camera"]) if fitted else None,
                 keypoint_error=_num(r.get("keypoint_error")), keypoint_error_px=_num(r.get("keypoint_error_px")),
                 keypoints_used=int(r.get("keypoints", 0)), silhouette_iou=_num(r.get("silhouette_iou")),
-                used=bool(r.get("used", fitted)), reason=r.get("reason", "")))
-        return cls(body, photos, d.get("source", "fitted"))
+                used=bool(r.get("used", fitted)), reason=r.get("reason", ""), facing=r.get("facing") or {}))
+        return cls(body, photos, d.get("source", "fitted"), d.get("stature") or {})
 
 
 def _num(v) -> float:
@@ -201,6 +214,8 @@ class _Rig:
         self.vidx = torch.as_tensor(vertex_idx)
         self.A_v = (dense[self.vidx] @ to_sub).double()
         self.base_shape = dict(body.shape)
+        y = body.vertices[:, 1]
+        self.ends = torch.stack([y.argmax(), y.argmin()])  # crown and sole vertices
         # linearisation around the current shape: value + J @ delta
         geo = self._geometry(body)
         grads = []
@@ -211,11 +226,17 @@ class _Rig:
             g = self._geometry(model.build(s, body.canonical_pose))
             grads.append([(gi - g0) / step for gi, g0 in zip(g, geo)])
         self.geo = geo
-        self.jac = [torch.stack([g[k] for g in grads]) if grads else None for k in range(3)]  # (P, N, 3) each
+        self.jac = [torch.stack([g[k] for g in grads]) if grads else None for k in range(len(geo))]  # (P, N, 3) each
 
     def _geometry(self, body: Body) -> list[torch.Tensor]:
         kp, _ = body.keypoints()
-        return [body.vertices[self.vidx].double(), body.joints[self.sub].double(), kp.double()]
+        return [body.vertices[self.vidx].double(), body.joints[self.sub].double(), kp.double(),
+                body.vertices[self.ends].double()]
+
+    def stature(self, delta: torch.Tensor | None) -> torch.Tensor:
+        """Crown-to-sole height of the linearised canonical body."""
+        ends = self.canonical(delta)[3]
+        return ends[0, 1] - ends[1, 1]
 
     def canonical(self, delta: torch.Tensor | None) -> list[torch.Tensor]:
         if delta is None or self.jac[0] is None:
@@ -224,7 +245,7 @@ class _Rig:
 
     def posed(self, pose: torch.Tensor, delta: torch.Tensor | None = None, with_vertices: bool = True):
         """pose (B, 3 * len(FIT_JOINTS)) -> (keypoints (B, 18, 3), vertices (B, Nv, 3) or None)."""
-        verts, heads, kp = self.canonical(delta)
+        verts, heads, kp, _ = self.canonical(delta)
         B = pose.shape[0]
         rot = torch.zeros(B, len(self.sub), 3, dtype=pose.dtype).index_copy(1, self.fit_slots, pose.view(B, -1, 3))
         G = kin.forward_kinematics(rot, torch.zeros(B, 3, dtype=pose.dtype), heads, self.parents)
@@ -298,6 +319,8 @@ def fit_album(model: BodyModel, shape: dict[str, float], canonical: CanonicalPos
     """Fit the shared shape and every photo's pose and camera. The fit starts from, and its
     prior is centred on, `shape` over the model's typical adult of `class_word`."""
     body = model.build({**model.typical_shape(class_word), **shape}, canonical)
+    if cfg.height_m:
+        body = hold_stature(model, body, cfg.height_m)
     names = [n for n in model.shape_names() if n in body.shape] if cfg.fit_shape and cfg.refine_rounds else []
     rng = np.random.default_rng(cfg.seed)
     vidx = np.sort(rng.choice(len(body.vertices), min(cfg.silhouette_vertices, len(body.vertices)), replace=False))
@@ -305,11 +328,13 @@ def fit_album(model: BodyModel, shape: dict[str, float], canonical: CanonicalPos
     usable = [i for i, p in enumerate(photos) if int((np.asarray(p.keypoints)[:, 2] >= cfg.min_confidence).sum()) >= cfg.min_keypoints]
     out = [PhotoFit(p.id, None, None, reason="too few keypoints") for p in photos]
     if not usable:
-        return AlbumFit(body, out)
+        return AlbumFit(body, out, stature=_stature_record(body, cfg))
     sel = [photos[i] for i in usable]
     S, N = cfg.yaw_starts, len(sel)
-    kp_all = torch.tensor(np.stack([p.keypoints for p in sel]), dtype=torch.float64)
-    conf_all = torch.where(kp_all[..., 2] >= cfg.min_confidence, kp_all[..., 2], torch.zeros_like(kp_all[..., 2]))
+    H = S * (2 if cfg.mirror_hypotheses else 1)  # hypothesis h: yaw start h % S, keypoints mirrored when h >= S
+    kp_given = torch.tensor(np.stack([p.keypoints for p in sel]), dtype=torch.float64)
+    kp_hyp = torch.stack([mirrored(kp_given) if h >= S else kp_given for h in range(H)], 1).reshape(N * H, 18, 3)
+    conf_hyp = torch.where(kp_hyp[..., 2] >= cfg.min_confidence, kp_hyp[..., 2], torch.zeros_like(kp_hyp[..., 2]))
     wh = torch.tensor([(p.width, p.height) for p in sel], dtype=torch.float64)
     f = torch.tensor([p.focal_px if p.focal_px else 0.5 * p.height / math.tan(math.radians(cfg.fov_deg) / 2) for p in sel],
                      dtype=torch.float64)
@@ -318,16 +343,16 @@ def fit_album(model: BodyModel, shape: dict[str, float], canonical: CanonicalPos
     centre = canon_kp.mean(0).numpy()
 
     # ---- stages 1-2: keypoints, all hypotheses ----
-    rep = lambda t: t.repeat_interleave(S, 0)  # noqa: E731
-    kp, conf, whB, fB = rep(kp_all), rep(conf_all), rep(wh), rep(f)
+    rep = lambda t: t.repeat_interleave(H, 0)  # noqa: E731
+    kp, conf, whB, fB = kp_hyp, conf_hyp, rep(wh), rep(f)
     rot0, trans0, size2d = [], [], []
-    for b in range(N * S):
+    for b in range(N * H):
         vis = conf[b] > 0
         pts2, pts3 = kp[b, vis, :2], canon_kp[vis]
         ext2 = float((pts2.max(0).values - pts2.min(0).values).norm())
         ext3 = float((pts3.max(0).values - pts3.min(0).values).norm())
         dist = float(fB[b]) * ext3 / max(ext2, 1.0)
-        w2c = look_at(orbit_eye(360.0 * (b % S) / S, 0.0, dist, centre), centre)
+        w2c = look_at(orbit_eye(360.0 * (b % H % S) / S, 0.0, dist, centre), centre)
         c2 = pts2.mean(0).numpy()
         w2c[0, 3] += (c2[0] - float(whB[b, 0]) / 2) * dist / float(fB[b])
         w2c[1, 3] += (c2[1] - float(whB[b, 1]) / 2) * dist / float(fB[b])
@@ -336,8 +361,8 @@ def fit_album(model: BodyModel, shape: dict[str, float], canonical: CanonicalPos
         size2d.append(max(float(pts2[:, 1].max() - pts2[:, 1].min()), ext2 * 0.5, 1.0))
     rot0 = torch.tensor(np.stack(rot0))
     trans = torch.tensor(np.stack(trans0), requires_grad=True)
-    drot = torch.zeros(N * S, 3, dtype=torch.float64, requires_grad=True)
-    pose = torch.zeros(N * S, 3 * len(FIT_JOINTS), dtype=torch.float64, requires_grad=True)
+    drot = torch.zeros(N * H, 3, dtype=torch.float64, requires_grad=True)
+    pose = torch.zeros(N * H, 3 * len(FIT_JOINTS), dtype=torch.float64, requires_grad=True)
     size2d = torch.tensor(size2d, dtype=torch.float64)
 
     def project(pts, R, t, fb, whb):
@@ -359,8 +384,11 @@ def fit_album(model: BodyModel, shape: dict[str, float], canonical: CanonicalPos
     for params, iters, with_pose in (([drot, trans], cfg.global_iters, False), ([drot, trans, pose], cfg.pose_iters, True)):
         _adam(params, cfg.lr, iters, lambda: stage_loss(with_pose).sum())
     with torch.no_grad():
-        best = stage_loss(True).view(N, S).argmin(1)
-    pick = torch.arange(N) * S + best
+        losses = stage_loss(True).view(N, H)
+        R_hyp = (kin.rotvec_to_matrix(drot) @ rot0).view(N, H, 3, 3)
+    best = _choose_facing(rig, sel, losses, R_hyp, trans.detach().view(N, H, 3), pose.detach().view(N, H, -1), f, cfg, S)
+    pick = torch.arange(N) * H + best
+    kp_all, conf_all = kp_hyp[pick], conf_hyp[pick]
     R_best = (kin.rotvec_to_matrix(drot) @ rot0)[pick].detach()
     trans = trans[pick].detach().clone().requires_grad_(True)
     pose = pose[pick].detach().clone().requires_grad_(True)
@@ -391,6 +419,8 @@ def fit_album(model: BodyModel, shape: dict[str, float], canonical: CanonicalPos
             vpix = project(v, R, trans, f, wh)
             sil = torch.stack([sils.loss(b, vpix[b], float(size2d[b]), cfg.silhouette_scale) for b in range(N)])
             total = (per + cfg.silhouette_weight * sil).sum()
+            if cfg.height_m and names:
+                total = total + N * ((rig.stature(value - base) - cfg.height_m) / STATURE_SCALE).square()
             return total + N * cfg.shape_prior * (value - prior_centre).square().sum()
 
         _adam([drot, trans, pose], cfg.lr * 0.5, cfg.refine_iters, full_loss, extra=([z], cfg.shape_lr))
@@ -401,6 +431,8 @@ def fit_album(model: BodyModel, shape: dict[str, float], canonical: CanonicalPos
         drot = torch.zeros(N, 3, dtype=torch.float64, requires_grad=True)
     if names:
         body = model.build(shape, body.canonical_pose)
+        if cfg.height_m:
+            body = hold_stature(model, body, cfg.height_m)
         rig = _Rig(model, body, [], cfg, vidx)
 
     # ---- report ----
@@ -408,28 +440,121 @@ def fit_album(model: BodyModel, shape: dict[str, float], canonical: CanonicalPos
         R = kin.rotvec_to_matrix(drot) @ R_best
         j, _ = rig.posed(pose, with_vertices=False)
         err_px = (project(j, R, trans, f, wh) - kp_all[..., :2]).norm(dim=-1)
+    fits = []
     for n, i in enumerate(usable):
         p = photos[i]
         w = conf_all[n]
         e_px = float((err_px[n] * w).sum() / w.sum())
         rel = e_px / float(size2d[n])
-        w2c = np.eye(4)
-        w2c[:3, :3] = R[n].numpy()
-        w2c[:3, 3] = trans[n].detach().numpy()
-        cam = Camera(K=torch.tensor([[float(f[n]), 0, p.width / 2], [0, float(f[n]), p.height / 2], [0, 0, 1]], dtype=torch.float32),
-                     w2c=torch.as_tensor(w2c, dtype=torch.float32), width=p.width, height=p.height)
-        fit = PhotoFit(p.id, rig.to_pose(pose[n].detach().numpy()), cam, rel, e_px, int((w > 0).sum()))
+        cam = _camera(R[n], trans[n].detach(), float(f[n]), p)
+        fits.append(PhotoFit(p.id, rig.to_pose(pose[n].detach().numpy()), cam, rel, e_px, int((w > 0).sum()),
+                             facing={"hypothesis": int(best[n]) % S, "mirrored": bool(best[n] >= S)}))
+    disagreement = _colour_disagreement(body, sel, fits, cfg)
+    typical = float(np.nanmedian(disagreement)) if np.isfinite(disagreement).any() else float("nan")
+    for n, (i, fit) in enumerate(zip(usable, fits)):
+        p, rel, cam = photos[i], fit.keypoint_error, fit.camera
+        if np.isfinite(disagreement[n]):
+            fit.facing["colour_disagreement"] = round(float(disagreement[n] / typical), 3)
         if p.mask is not None:
             small = cam.resized(*_mask_size(p, cfg))
             m = cv2.resize(np.asarray(p.mask, np.float32), (small.width, small.height), interpolation=cv2.INTER_AREA) > 0.5
             fit.silhouette_iou = iou(silhouette(body, fit.pose, small), m)
         if rel > cfg.max_error:
             fit.reason = f"keypoint fit error {rel:.3f} > max_error {cfg.max_error}"
+        elif fit.facing.get("colour_disagreement", 0.0) > cfg.max_colour_disagreement:
+            fit.reason = (f"its colours disagree with the other photos' on the body ({fit.facing['colour_disagreement']:.2f} x the "
+                          f"album's median > max_colour_disagreement {cfg.max_colour_disagreement}): a facing no hypothesis explains")
         elif p.mask is not None and fit.silhouette_iou < cfg.min_silhouette_iou:
             fit.reason = f"silhouette IoU {fit.silhouette_iou:.2f} < min_silhouette_iou {cfg.min_silhouette_iou}"
         fit.used = not fit.reason
         out[i] = fit
-    return AlbumFit(body, out)
+    return AlbumFit(body, out, stature=_stature_record(body, cfg))
+
+
+def _camera(R: torch.Tensor, t: torch.Tensor, f: float, p: PhotoInput) -> Camera:
+    w2c = np.eye(4)
+    w2c[:3, :3] = R.numpy()
+    w2c[:3, 3] = t.numpy()
+    return Camera(K=torch.tensor([[f, 0, p.width / 2], [0, f, p.height / 2], [0, 0, 1]], dtype=torch.float32),
+                  w2c=torch.as_tensor(w2c, dtype=torch.float32), width=p.width, height=p.height)
+
+
+def _photo_colours(body: Body, pose: Pose, camera: Camera, p: PhotoInput, cfg: FitConfig) -> SurfaceColours:
+    """The photo's colours on the posed body, at the mask resolution."""
+    W, H = _mask_size(p, cfg)
+    image = cv2.resize(np.asarray(p.image, np.float32), (W, H), interpolation=cv2.INTER_AREA)
+    mask = cv2.resize(np.asarray(p.mask, np.float32), (W, H), interpolation=cv2.INTER_AREA) > 0.5
+    with torch.no_grad():
+        return surface_colours(body.pose(pose).vertices, body.faces, camera.resized(W, H), image, mask)
+
+
+def _coloured(photos: list[PhotoInput]) -> bool:
+    """The colour consensus needs every photo's image and mask, and a few photos."""
+    return len(photos) >= 3 and all(p.image is not None and p.mask is not None for p in photos)
+
+
+def _choose_facing(rig: "_Rig", photos: list[PhotoInput], losses: torch.Tensor, R: torch.Tensor, t: torch.Tensor,
+                   pose: torch.Tensor, f: torch.Tensor, cfg: FitConfig, S: int) -> torch.Tensor:
+    """Per photo, the hypothesis (N,) the fit goes on with: the keypoint loss's best, unless
+    hypotheses within `hypothesis_margin` of it paint colours that agree better with the
+    other photos' (`pfavatar.body.facing`)."""
+    if not _coloured(photos):  # without colours, swapped left/right would be a coin toss: keep the labels given
+        return losses[:, :S].argmin(1)
+    best = losses.argmin(1)
+    candidates, index = [], []
+    for n, p in enumerate(photos):
+        close = (losses[n] <= losses[n, best[n]] * (1 + cfg.hypothesis_margin) + 1e-6).nonzero()[:, 0].tolist()
+        order = [int(best[n])] + [h for h in close if h != int(best[n])]
+        index.append(order)
+        candidates.append([_photo_colours(rig.body, rig.to_pose(pose[n, h].numpy()), _camera(R[n, h], t[n, h], float(f[n]), p), p, cfg)
+                           for h in order])
+    picks, _ = consensus_choice(candidates)
+    for n, k in enumerate(picks):
+        if k:
+            log.info("photo %s: facing hypothesis %d%s chosen by colour over the keypoints' %d", photos[n].id,
+                     index[n][k] % S, " (left/right swapped)" * (index[n][k] >= S), int(best[n]) % S)
+    return torch.tensor([index[n][k] for n, k in enumerate(picks)])
+
+
+def _colour_disagreement(body: Body, photos: list[PhotoInput], fits: list[PhotoFit], cfg: FitConfig) -> np.ndarray:
+    """Each fitted photo's colour disagreement with the others' on the shared surface (NaN where unknown)."""
+    if not _coloured(photos):
+        return np.full(len(fits), np.nan)
+    colours = [[_photo_colours(body, fit.pose, fit.camera, p, cfg)] for p, fit in zip(photos, fits)]
+    return np.array(consensus_choice(colours)[1])
+
+
+def _stature_record(body: Body, cfg: FitConfig) -> dict:
+    return {"value_m": round(body.stature, 4), "given_m": cfg.height_m or None,
+            "source": "given" if cfg.height_m else "fitted"}
+
+
+def hold_stature(model: BodyModel, body: Body, height_m: float, tolerance: float = 0.001, iters: int = 8) -> Body:
+    """`body` with its stature parameter solved (secant steps inside the parameter's range) so
+    that its stature is `height_m`; every other shape parameter is kept. A height the parameter
+    cannot reach ends at the nearest end of its range, with a warning."""
+    name = model.stature_parameter()
+    lo, hi = model.shape_range(name)
+    clamp = lambda v: min(max(v, lo), hi)  # noqa: E731
+    x0, f0 = body.shape[name], body.stature - height_m
+    x1 = clamp(x0 + 0.05 * (hi - lo) * (-1 if f0 > 0 else 1))
+    best = body
+    for _ in range(iters):
+        if abs(best.stature - height_m) <= tolerance or x1 == x0:
+            break
+        cand = model.build({**body.shape, name: x1}, body.canonical_pose)
+        f1 = cand.stature - height_m
+        if abs(f1) < abs(best.stature - height_m):
+            best = cand
+        if f1 == f0:
+            break
+        x0, f0, x1 = x1, f1, clamp(x1 - f1 * (x1 - x0) / (f1 - f0))
+    if abs(best.stature - height_m) > tolerance:
+        log.warning("a stature of %.3f m is out of the body model's reach: the closest is %.3f m (%s = %.3f)",
+                    height_m, best.stature, name, best.shape[name])
+    else:
+        log.info("stature held at %.4f m (given %.3f m): %s = %.4f", best.stature, height_m, name, best.shape[name])
+    return best
 
 
 def _mask_size(p: PhotoInput, cfg: FitConfig) -> tuple[int, int]:

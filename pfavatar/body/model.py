@@ -94,6 +94,10 @@ class BodyModel(abc.ABC):
         """Admissible range of a shape parameter (fits clamp to it)."""
         return (0.0, 1.0)
 
+    def stature_parameter(self) -> str:
+        """The shape parameter that sets the stature most directly (held to a given height)."""
+        return self.shape_names()[0]
+
     def typical_shape(self, class_word: str = "") -> dict[str, float]:
         """Where a shape fit starts, for parameters the user did not set: a typical adult
         (of the subject's class word, e.g. "woman", where the model has a gender parameter)."""
@@ -300,6 +304,11 @@ class Body:
         remap[used] = torch.arange(len(used))
         verts = (self.vertices if vertices is None else vertices)[used]
         return verts, remap[faces]
+
+    @property
+    def stature(self) -> float:
+        """Crown-to-sole height in the canonical pose (m): the feet are grounded at y = 0."""
+        return float(self.vertices[:, 1].max())
 
     def to_json(self) -> dict:
         """What identifies this body (for manifests and ground truth)."""

@@ -12,6 +12,7 @@ instead (the oracle that separates fitting error from fusion error).
 import json
 import math
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import cv2
@@ -24,6 +25,7 @@ from pfavatar.config import from_dict
 from pfavatar.entry import common
 from pfavatar.errors import ConfigError, InputError
 from pfavatar.io.atomic import atomic_dir, write_json
+from pfavatar.io.images import read_image
 
 
 def synthetic_root(album: Path) -> Path | None:
@@ -63,8 +65,22 @@ def read_photos(samples: dict, data_root: Path) -> list[PhotoInput]:
         if mask is None:
             raise InputError(f"{data_root / s['mask']}: cannot read the person mask")
         w, h = int(s["width"]), int(s["height"])
-        photos.append(PhotoInput(s["id"], kp, w, h, mask.astype(np.float32) / 255.0, focal_px(focals.get(s["id"]), w, h)))
+        image = read_image(data_root / s["image"], "rgb")
+        photos.append(PhotoInput(s["id"], kp, w, h, mask.astype(np.float32) / 255.0, image, focal_px(focals.get(s["id"]), w, h)))
     return photos
+
+
+def given_by_truth(cfg: FitConfig, shape: dict, gt_root: Path | None) -> tuple[dict, FitConfig]:
+    """The starting shape and fit config with what `cfg.given` takes from a synthetic album's
+    ground truth: its stature as a person types it (to the centimetre), or its whole shape."""
+    if cfg.given == "nothing":
+        return shape, cfg
+    from pfavatar.synth.generator import true_stature
+
+    subject = json.loads((gt_root / "gt" / "subject.json").read_text())
+    if cfg.given == "stature":
+        return shape, replace(cfg, height_m=round(true_stature(subject), 2))
+    return dict(subject["body"]["shape"]), replace(cfg, fit_shape=False, height_m=0.0)
 
 
 def overlay(fit: AlbumFit, photos: list[PhotoInput], samples: dict, data_root: Path, height: int = 256) -> np.ndarray:
@@ -113,15 +129,18 @@ def main(argv=None):
     photos = read_photos(samples, data_root)
     model = body_model(body_cfg)
     gt_root = synthetic_root(Path(args.album))
+    for key, wanted in (("source", cfg.source != "fitted"), ("given", cfg.given != "nothing")):
+        if wanted and gt_root is None:
+            raise ConfigError(f"boothavatar.album.fit.{key}: {getattr(cfg, key)} needs a synthetic album with ground truth; "
+                              f"{args.album} has none")
     if cfg.source == "ground_truth":
-        if gt_root is None:
-            raise ConfigError(f"boothavatar.album.fit.source: ground_truth needs a synthetic album with ground truth; "
-                              f"{args.album} has none (use source: fitted)")
         from pfavatar.synth.generator import ground_truth_fit
 
         fit = AlbumFit.from_json(ground_truth_fit(gt_root, [p.id for p in photos]), model)
     else:
-        fit = fit_album(model, dict(body_cfg.shape), body_cfg.canonical, photos, cfg, class_word=samples.get("class_word", ""))
+        shape, cfg = given_by_truth(cfg, dict(body_cfg.shape), gt_root)
+        fit = fit_album(model, shape, body_cfg.canonical, photos, cfg, class_word=samples.get("class_word", ""))
+    common.log.info("stature %.3f m (%s)", fit.body.stature, fit.stature.get("source", "?"))
     for f in fit.photos:
         common.log.info("photo %s: keypoint error %.3f, silhouette IoU %.2f, %s", f.id, f.keypoint_error,
                         f.silhouette_iou, "used" if f.used else f"dropped ({f.reason})")

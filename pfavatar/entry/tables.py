@@ -17,13 +17,15 @@ def main(argv=None):
     p.add_argument("--subjects", required=True, help="JSON list of the set's subjects")
     p.add_argument("--variants", required=True, help="JSON list of the variants, in config order")
     p.add_argument("--backends", required=True, help="JSON {subject: diffusion.base_model}")
+    p.add_argument("--tracks", default="[]", help="JSON list of the variants that are tracks (Table 5), among --variants")
     p.add_argument("--runs", required=True, help="JSON [stage runs with sharing, without] of the variants' stages")
     p.add_argument("--results", default=".", help="the results folder")
     p.add_argument("--out", required=True)
     args = p.parse_args(argv)
     common.start(args)
     started = time.time()
-    res = SetResults(Path(args.results), tuple(json.loads(args.subjects)), tuple(json.loads(args.variants)))
+    res = SetResults(Path(args.results), tuple(json.loads(args.subjects)), tuple(json.loads(args.variants)),
+                     tuple(json.loads(args.tracks)))
     backends = set(json.loads(args.backends).values())
     unavailable = {}
     for v in res.variants:

@@ -19,24 +19,33 @@ from pathlib import Path
 # Per-subject rules timed, in workflow order (`synth` is timed under the album's name).
 STAGES = ("synth", "ingest", "segment", "pose", "crops", "captions", "prep", "controlbooth", "bodyfit",
           "boothavatar", "render")
-# column -> (file under results/ with {s} = subject, JSON path to the figure, Markdown format)
+# column -> (file under results/ with {render} / {bodyfit} = the stage's output folder, JSON path, Markdown format)
 FIGURES: dict[str, tuple[str, tuple[str, ...], str]] = {
-    "psnr": ("avatar/{s}/evaluation.json", ("avatar", "mean", "psnr"), "{:.2f}"),
-    "psnr_union": ("avatar/{s}/evaluation.json", ("avatar", "mean", "psnr_union"), "{:.2f}"),
-    "ssim": ("avatar/{s}/evaluation.json", ("avatar", "mean", "ssim"), "{:.3f}"),
-    "mask_iou": ("avatar/{s}/evaluation.json", ("avatar", "mean", "mask_iou"), "{:.3f}"),
-    "body_psnr": ("avatar/{s}/evaluation.json", ("body_init", "mean", "psnr"), "{:.2f}"),
-    "body_mask_iou": ("avatar/{s}/evaluation.json", ("body_init", "mean", "mask_iou"), "{:.3f}"),
-    "pa_mpjpe_mm": ("bodyfit/{s}/fit_accuracy.json", ("mean", "pa_mpjpe_mm"), "{:.1f}"),
-    "mpjpe_mm": ("bodyfit/{s}/fit_accuracy.json", ("mean", "mpjpe_mm"), "{:.1f}"),
-    "rotation_error_deg": ("bodyfit/{s}/fit_accuracy.json", ("mean", "rotation_error_deg"), "{:.1f}"),
-    "shape_vertex_error_mm": ("bodyfit/{s}/fit_accuracy.json", ("mean", "shape_vertex_error_mm"), "{:.1f}"),
-    "shape_vertex_error_scaled_mm": ("bodyfit/{s}/fit_accuracy.json", ("mean", "shape_vertex_error_scaled_mm"), "{:.1f}"),
-    "height_ratio": ("bodyfit/{s}/fit_accuracy.json", ("mean", "height_ratio"), "{:.3f}"),
-    "fit_silhouette_iou": ("bodyfit/{s}/fit_accuracy.json", ("mean", "silhouette_iou"), "{:.3f}"),
+    "psnr": ("{render}/evaluation.json", ("avatar", "mean", "psnr"), "{:.2f}"),
+    "psnr_union": ("{render}/evaluation.json", ("avatar", "mean", "psnr_union"), "{:.2f}"),
+    "psnr_puzzle": ("{render}/evaluation.json", ("avatar", "puzzle", "psnr"), "{:.2f}"),
+    "ssim": ("{render}/evaluation.json", ("avatar", "mean", "ssim"), "{:.3f}"),
+    "lpips": ("{render}/evaluation.json", ("avatar", "mean", "lpips"), "{:.3f}"),
+    "mask_iou": ("{render}/evaluation.json", ("avatar", "mean", "mask_iou"), "{:.3f}"),
+    "body_psnr": ("{render}/evaluation.json", ("body_init", "mean", "psnr"), "{:.2f}"),
+    "body_psnr_union": ("{render}/evaluation.json", ("body_init", "mean", "psnr_union"), "{:.2f}"),
+    "body_mask_iou": ("{render}/evaluation.json", ("body_init", "mean", "mask_iou"), "{:.3f}"),
+    "pa_mpjpe_mm": ("{bodyfit}/fit_accuracy.json", ("mean", "pa_mpjpe_mm"), "{:.1f}"),
+    "mpjpe_mm": ("{bodyfit}/fit_accuracy.json", ("mean", "mpjpe_mm"), "{:.1f}"),
+    "rotation_error_deg": ("{bodyfit}/fit_accuracy.json", ("mean", "rotation_error_deg"), "{:.1f}"),
+    "max_used_rotation_error_deg": ("{bodyfit}/fit_accuracy.json", ("mean", "max_used_rotation_error_deg"), "{:.1f}"),
+    "shape_vertex_error_mm": ("{bodyfit}/fit_accuracy.json", ("mean", "shape_vertex_error_mm"), "{:.1f}"),
+    "shape_vertex_error_scaled_mm": ("{bodyfit}/fit_accuracy.json", ("mean", "shape_vertex_error_scaled_mm"), "{:.1f}"),
+    "height_ratio": ("{bodyfit}/fit_accuracy.json", ("mean", "height_ratio"), "{:.3f}"),
+    "fit_silhouette_iou": ("{bodyfit}/fit_accuracy.json", ("mean", "silhouette_iou"), "{:.3f}"),
 }
+# column -> (figure, minus figure): the avatar's gain over the untextured fitted body it starts from
+GAINS = {"gain_psnr": ("psnr", "body_psnr"), "gain_psnr_union": ("psnr_union", "body_psnr_union")}
 TIME_COLUMNS = tuple(f"time_{stage}_s" for stage in STAGES) + ("time_total_s",)
-COLUMNS = ("subject", *FIGURES, *TIME_COLUMNS)
+COLUMNS = ("track", "subject", *FIGURES, *GAINS, *TIME_COLUMNS)
+LABELS = ("track", "subject")
+# The stages a track routes (pfavatar.variants), and the default output folder of each.
+ROUTED = {"controlbooth": "controlbooth/{s}", "bodyfit": "bodyfit/{s}", "boothavatar": "boothavatar/{s}", "render": "avatar/{s}"}
 NA = "n/a"
 
 Row = dict[str, str | float | None]
@@ -65,37 +74,56 @@ def stage_seconds(path: Path) -> float | None:
     return sum(times) / len(times) if times else None
 
 
-def subject_row(results: Path, subject: str, synth_name: str | None) -> Row:
+def benchmark_file(stage: str, subject: str, route: str) -> str:
+    """Snakemake's benchmark file of a stage's output folder (a variant's copy has its own)."""
+    parts = route.split("/")
+    prefix = f"variants/{parts[1]}/" if parts[0] == "variants" else ""
+    return f"benchmarks/{prefix}{stage}/{subject}.tsv"
+
+
+def subject_row(results: Path, subject: str, synth_name: str | None, routes: dict[str, str] | None = None,
+                track: str = "") -> Row:
     """The table row of one subject; `synth_name` names its synthetic album (None: a real album,
-    so no synth stage is expected)."""
-    row: Row = {"subject": subject}
+    so no synth stage is expected); `routes` the output folder of each routed stage under the
+    row's track (default: the default outputs)."""
+    routes = {stage: path.format(s=subject) for stage, path in ROUTED.items()} | (routes or {})
+    row: Row = {"track": track, "subject": subject}
     for column, (pattern, keys, _) in FIGURES.items():
-        row[column] = _figure(results / pattern.format(s=subject), keys)
+        row[column] = _figure(results / pattern.format(**routes), keys)
+    for column, (a, b) in GAINS.items():
+        row[column] = None if row[a] is None or row[b] is None else row[a] - row[b]
     total: float | None = 0.0
     for stage, column in zip(STAGES, TIME_COLUMNS):
         if stage == "synth" and synth_name is None:
             row[column] = None
             continue
-        row[column] = stage_seconds(results / "benchmarks" / stage / f"{synth_name if stage == 'synth' else subject}.tsv")
+        name = synth_name if stage == "synth" else subject
+        file = benchmark_file(stage, name, routes[stage]) if stage in routes else f"benchmarks/{stage}/{name}.tsv"
+        row[column] = stage_seconds(results / file)
         total = None if total is None or row[column] is None else total + row[column]
     row["time_total_s"] = total
     return row
 
 
-def mean_row(rows: list[Row]) -> Row:
+def mean_row(rows: list[Row], track: str = "") -> Row:
     """Column means; n/a (None) for a column any subject lacks (a mean over a subset would not
     be the set's)."""
-    out: Row = {"subject": "mean"}
-    for column in COLUMNS[1:]:
+    out: Row = {"track": track, "subject": "mean"}
+    for column in COLUMNS[len(LABELS):]:
         values = [r[column] for r in rows]
         out[column] = None if not values or any(v is None for v in values) else sum(values) / len(values)
     return out
 
 
-def bench_rows(results: Path, subjects: dict[str, str | None]) -> list[Row]:
-    """{subject: synthetic album name or None} -> a row per subject, then the mean row."""
-    rows = [subject_row(results, s, name) for s, name in subjects.items()]
-    return rows + [mean_row(rows)]
+def bench_rows(results: Path, subjects: dict[str, str | None],
+               tracks: dict[str, dict[str, dict[str, str]]] | None = None) -> list[Row]:
+    """{subject: synthetic album name or None} and {track: {subject: {stage: output folder}}}
+    -> per track, a row per subject, then the track's mean row (one unnamed track by default)."""
+    rows: list[Row] = []
+    for track, routes in (tracks or {"": {}}).items():
+        group = [subject_row(results, s, name, routes.get(s), track) for s, name in subjects.items()]
+        rows += group + [mean_row(group, track)]
+    return rows
 
 
 def to_csv(rows: list[Row]) -> str:
@@ -104,21 +132,36 @@ def to_csv(rows: list[Row]) -> str:
     writer = csv.DictWriter(buf, fieldnames=COLUMNS, lineterminator="\n")
     writer.writeheader()
     for r in rows:
-        writer.writerow({c: NA if r[c] is None else (r[c] if c == "subject" else repr(float(r[c]))) for c in COLUMNS})
+        writer.writerow({c: NA if r[c] is None else (r[c] if c in LABELS else repr(float(r[c]))) for c in COLUMNS})
     return buf.getvalue()
 
 
 def to_markdown(rows: list[Row], title: str) -> str:
-    """A readable table: scores then wall times (seconds)."""
-    formats = {**{c: f for c, (_, _, f) in FIGURES.items()}, **{c: "{:.1f}" for c in TIME_COLUMNS}}
+    """A readable table per track: scores, gains over the untextured body, then wall times (seconds)."""
+    formats = {**{c: f for c, (_, _, f) in FIGURES.items()}, **{c: "{:+.2f}" for c in GAINS},
+               **{c: "{:.1f}" for c in TIME_COLUMNS}}
+    columns = COLUMNS[1:]
 
     def cell(r: Row, c: str) -> str:
         v = r[c]
-        return NA if v is None else (str(v) if c == "subject" else formats[c].format(v))
+        return NA if v is None else (str(v) if c in LABELS else formats[c].format(v))
 
     lines = [f"# {title}", "",
-             "Scores against the synthetic ground truth (avatar: 4 canonical GT views; body fit: album photos); "
-             "wall time per stage in seconds. n/a = not available.", "",
-             "| " + " | ".join(COLUMNS) + " |", "|" + " --- |" * len(COLUMNS)]
-    lines += ["| " + " | ".join(cell(r, c) for c in COLUMNS) + " |" for r in rows]
+             "Scores against the synthetic ground truth (avatar: 4 canonical GT views, full image, union of masks "
+             "and PuzzleAvatar's protocol; body fit: album photos); gain = avatar minus its untextured fitted body; "
+             "wall time per stage in seconds. n/a = not available."]
+    for track in dict.fromkeys(r["track"] for r in rows):
+        if track:
+            lines += ["", f"## {TRACK_TITLES.get(track, track)}"]
+        lines += ["", "| " + " | ".join(columns) + " |", "|" + " --- |" * len(columns)]
+        lines += ["| " + " | ".join(cell(r, c) for c in columns) + " |" for r in rows if r["track"] == track]
     return "\n".join(lines) + "\n"
+
+
+# What each of the shipped tracks gives the fit (a track is a variant, see config `bench.tracks`).
+TRACK_TITLES = {
+    "blind": "blind: nothing given (an anonymous album)",
+    "height": "height: the stature given, as its owner would type it",
+    "gt_body": "gt_body: the true body shape given; poses and cameras fitted (the paper's and PuzzleAvatar's protocol)",
+    "oracle": "oracle: true shape, poses and cameras",
+}

@@ -102,6 +102,7 @@ def fit_accuracy(fit: dict, album_dir: Path) -> dict:
 
     Returns {"photos": [{"id", *PHOTO_METRICS, "used"}], "mean": {*PHOTO_METRICS (None without a fitted
     photo), "shape_vertex_error_mm", "shape_vertex_error_scaled_mm", "height_ratio" (fitted / true standing height),
+    "max_used_rotation_error_deg" (the worst photo the avatar is built from),
     "photos_fitted", "photos_used", "photos_unfitted"}}."""
     album_dir = Path(album_dir)
     if fit["body"].get("model", "anny") != "anny":
@@ -133,6 +134,8 @@ def fit_accuracy(fit: dict, album_dir: Path) -> dict:
         rows.append({"id": photo["id"], **row, "used": bool(photo.get("used"))})
     mean: dict[str, float | int | None] = {
         k: float(np.mean([r[k] for r in rows])) if rows else None for k in PHOTO_METRICS}
+    used = [r["rotation_error_deg"] for r in rows if r["used"]]
+    mean["max_used_rotation_error_deg"] = max(used) if used else None
     mean["shape_vertex_error_mm"] = shape_vertex_error_mm(fit_body, true_body)
     mean["shape_vertex_error_scaled_mm"] = shape_vertex_error_mm(fit_body, true_body, scale_aligned=True)
     mean["height_ratio"] = float(fit_body.vertices[:, 1].max() / true_body.vertices[:, 1].max())

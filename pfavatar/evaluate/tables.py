@@ -135,6 +135,7 @@ class SetResults:
     results: Path
     subjects: tuple[str, ...]
     variants: tuple[str, ...]
+    tracks: tuple[str, ...] = ()  # variants that are tracks (what the body fit is given), all among `variants`
 
     def record(self, variant: str, subject: str) -> dict:
         return _load(self.results / "variants" / variant / f"{subject}.json") or {"routes": {}}
@@ -211,6 +212,14 @@ def build_tables(res: SetResults, set_name: str, backend: str, unavailable: dict
                "GT views in PuzzleAvatar's protocol (this project's addition). " + where,
                IDENTITY_COLUMNS + IMAGE_COLUMNS,
                [(label, res.mean(v, _ablation)) for v, label in ABLATIONS if v in res.variants], PAPER["table4"])
+    t5 = Table("table5", "Table 5: tracks, by what the body fit is given",
+               "The avatar and its untextured fitted body against the GT views (image columns as in Table 3), per track: "
+               "blind = nothing given, height = the stature typed by its owner, gt_body = the true body shape (the "
+               "protocol of the paper's and PuzzleAvatar's figures, which are known-body figures), oracle = true "
+               "shape, poses and cameras. " + where, IMAGE_COLUMNS + EXTRA_IMAGE_COLUMNS,
+               [row for t in res.tracks for row in ((f"{t}: avatar", res.mean(t, _avatar_image)),
+                                                     (f"{t}: untextured body", res.mean(t, _body_init_image)))],
+               PAPER["table3"])
     timing = Table("timing", "Wall time per stage and variant (s)",
                    f"Mean over the subjects of the rules' benchmark files. (default run) = the default run's output, computed "
                    f"once and shared by every variant that leaves the stage and its upstream stages alone; 'added' sums the "
@@ -231,7 +240,7 @@ def build_tables(res: SetResults, set_name: str, backend: str, unavailable: dict
                 added = None if values[stage] is None else added + values[stage]
         values["added"] = added
         timing.rows.append((v, values))
-    return [t1, t2, t3, t4, timing]
+    return [t1, t2, t3, t4, t5, timing]
 
 
 def _best(table: Table) -> dict[str, set[str]]:

@@ -3,7 +3,7 @@
 Layout of `data/synth/<name>/` (all PNG 8-bit; masks 255 = person):
 
     images/img_0001.png ...        the album: what the preprocessing stage reads like any album
-    gt/subject.json                body model + phenotype + canonical pose, look (outfit), class word, seed
+    gt/subject.json                body model + phenotype + canonical pose, stature_m, look (outfit), class word, seed
     gt/texture.png                 the baked UV texture (Anny UV layout, row 0 = v 1)
     gt/views/rgb_000.png ... 270   canonical A-pose at yaw 0/90/180/270, gt_size px (PuzzleIOI protocol)
     gt/views/mask_000.png ...      their masks
@@ -104,6 +104,15 @@ def album_samples(album: str | Path, root: str | Path, class_word: str = "person
         for p in gt["photos"]]}
 
 
+def true_stature(subject: dict) -> float:
+    """A synthetic subject's stature (m) from its gt/subject.json (albums from before the record
+    held `stature_m` get it from their body)."""
+    if "stature_m" in subject:
+        return float(subject["stature_m"])
+    body = subject["body"]
+    return AnnyModel().build(body["shape"], CanonicalPose(**body["canonical"])).stature
+
+
 def ground_truth_fit(album: str | Path, ids: list[str]) -> dict:
     """A body-fit record (bodyfit's fit.json format) of photos `ids` holding the true body, poses
     and cameras: the oracle the album term can be run with, and the zero of `fit_accuracy`."""
@@ -114,7 +123,9 @@ def ground_truth_fit(album: str | Path, ids: list[str]) -> dict:
     missing = sorted(set(ids) - set(photos))
     if missing:
         raise ValueError(f"photos {missing} are not in the synthetic album {album}")
-    return {"source": "ground_truth", "body": subject["body"], "photos": [
+    stature = round(true_stature(subject), 4)
+    return {"source": "ground_truth", "body": subject["body"],
+            "stature": {"value_m": stature, "given_m": stature, "source": "ground_truth"}, "photos": [
         {"id": i, "width": gt["width"], "height": gt["height"], "fitted": True, "used": True,
          "camera": photos[i]["camera"], "pose": photos[i]["pose"], "keypoint_error": None, "silhouette_iou": None}
         for i in ids]}
@@ -129,7 +140,8 @@ def generate(cfg: SynthConfig, name: str, out: Path) -> dict:
     gt = out / "gt"
     write_png(gt / "texture.png", texture)
     write_json(gt / "subject.json", {"name": name, "seed": album_seed(cfg, name), "class_word": word,
-                                     "body": body.to_json(), "look": look.to_json(), "description": look.describe()})
+                                     "body": body.to_json(), "stature_m": round(body.stature, 4),
+                                     "look": look.to_json(), "description": look.describe()})
     tex = torch.from_numpy(texture)
 
     def draw(camera, verts, lt, bg):

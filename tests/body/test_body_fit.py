@@ -1,5 +1,7 @@
 """The album body fit recovers a known pose, camera and shape from its own keypoints and masks."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -77,3 +79,19 @@ def test_coverage_of_upper_body_photos_reports_invented_legs(scene):
     assert cut["regions"]["legs"] < 0.05 and {"legs", "feet"} <= set(cut["invented"])
     assert cut["regions"]["head"] == full["regions"]["head"] > 0.15  # the head is above the cut
     assert "legs" in coverage_lines(cut)[1]
+
+
+def test_given_stature_is_held_while_the_shape_is_fitted(scene):
+    """A typed height fixes the scale the photos cannot show: the fitted body's crown-to-sole
+    height equals it within 5 mm, the other shape parameters still move, and the record says so."""
+    model, true, _, _, photos = scene
+    blind = fit_album(model, {}, true.canonical_pose, photos, FAST, class_word="woman")
+    given = fit_album(model, {}, true.canonical_pose, photos, replace(FAST, height_m=round(true.stature, 2)), class_word="woman")
+    assert abs(given.body.stature - round(true.stature, 2)) < 0.005, (given.body.stature, true.stature)
+    assert abs(blind.body.stature - true.stature) > 0.02  # the start (a typical woman) is taller than this one
+    start = model.build(model.typical_shape("woman"), true.canonical_pose).shape
+    moved = [n for n in given.body.shape if n != "height" and abs(given.body.shape[n] - start.get(n, 0.5)) > 1e-3]
+    assert moved, "only the stature parameter changed: the shape was not fitted"
+    assert given.stature == {"value_m": round(given.body.stature, 4), "given_m": round(true.stature, 2), "source": "given"}
+    assert blind.stature["source"] == "fitted" and blind.stature["given_m"] is None
+    assert shape_vertex_error_mm(given.body, true) < shape_vertex_error_mm(blind.body, true)

@@ -61,8 +61,28 @@ def test_csv_and_markdown(results):
     assert float(parsed[0]["psnr"]) == 20.0 and parsed[1]["pa_mpjpe_mm"] == NA and parsed[2]["psnr"] == "22.0"
     md = to_markdown(rows, "bench t").splitlines()
     table = [line for line in md if line.startswith("|")]
-    assert len(table) == 2 + 3 and all(line.count("|") == len(COLUMNS) + 1 for line in table)
+    assert len(table) == 2 + 3 and all(line.count("|") == len(COLUMNS) for line in table)  # the track is a heading
     assert "| b | 24.00 | n/a |" in md[-2] and md[-1].startswith("| mean | 22.00 | n/a |")
+
+
+def test_tracks_are_row_groups_read_from_their_routes(results):
+    """A track reads each stage from its route: its own copy where it changed the stage (and
+    that copy's benchmark file), the default output where it shares it; gains are avatar
+    minus the untextured body."""
+    _write(results / "variants" / "height" / "avatar" / "a" / "evaluation.json", _evaluation(23.0))
+    _write(results / "variants" / "height" / "bodyfit" / "a" / "fit_accuracy.json", _accuracy(30.0))
+    _write(results / "benchmarks" / "variants" / "height" / "bodyfit" / "a.tsv", "s\n7.5\n")
+    own = {"render": "variants/height/avatar/a", "bodyfit": "variants/height/bodyfit/a", "boothavatar": "variants/height/boothavatar/a"}
+    rows = bench_rows(results, {"a": "a"}, {"blind": {}, "height": {"a": own}})
+    assert [(r["track"], r["subject"]) for r in rows] == [("blind", "a"), ("blind", "mean"), ("height", "a"), ("height", "mean")]
+    blind, height = rows[0], rows[2]
+    assert blind["psnr"] == 20.0 and height["psnr"] == 23.0 and height["pa_mpjpe_mm"] == 30.0
+    assert height["gain_psnr"] == 8.0 and blind["gain_psnr"] == 5.0 and height["gain_psnr_union"] is None  # no body union
+    assert height["time_bodyfit_s"] == 7.5 and blind["time_bodyfit_s"] == 2.5 and height["time_ingest_s"] == 2.5
+    assert height["time_boothavatar_s"] is None  # its own copy has no benchmark file
+    md = to_markdown(rows, "bench t")
+    assert "## blind: nothing given" in md and "## height: the stature given" in md
+    assert md.index("## blind") < md.index("| a | 20.00") < md.index("## height") < md.index("| a | 23.00")
 
 
 def test_entry_writes_the_folder(results):
@@ -79,8 +99,12 @@ def test_dry_run_lists_every_stage_of_every_subject(tmp_path):
     assert planned_jobs(out) == {
         "synth", "ingest", "segment", "pose", "crops", "captions", "prep", "prior_poses", "priors",
         "controlbooth", "bodyfit", "boothavatar", "render", "bench",
+        "bodyfit_variant", "boothavatar_variant", "render_variant",  # the height and gt_body tracks
     }
     assert all(f"avatar/synth5_{x}" in out for x in "abcde")
+    for track in ("height", "gt_body"):  # blind is the default run; no track retrains ControlBooth
+        assert all(f"variants/{track}/avatar/synth5_{x}" in out for x in "abcde")
+    assert "variants/blind/" not in out and "variants/height/controlbooth" not in out
 
 
 def test_unknown_set_is_named(tmp_path):

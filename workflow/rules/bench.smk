@@ -1,16 +1,17 @@
 # Benchmark sets (config `bench.sets`): one table over a set's subjects.
-#   bench/<set>/  table.md + table.csv: avatar PSNR/SSIM/mask IoU and the body-only baseline's,
-#                 body-fit accuracy against the synthetic ground truth, wall time per stage
+#   bench/<set>/  table.md + table.csv, a row group per track (`bench.tracks`: what the body fit is given):
+#                 avatar PSNR/SSIM/LPIPS/mask IoU and the untextured body's, the gain, body-fit accuracy
+#                 against the synthetic ground truth, wall time per stage
 
 
 rule bench:
     input:
-        avatar=lambda wc: [f"avatar/{s}" for s in bench_subjects(wc)],
-        bodyfit=lambda wc: [f"bodyfit/{s}" for s in bench_subjects(wc)],
+        bench_inputs,
     output:
         directory("bench/{bench_set}"),
     params:
         subjects=lambda wc: json.dumps({s: synth_name(s) for s in bench_subjects(wc)}),
+        tracks=lambda wc: json.dumps(bench_routes(wc)),
     conda:
         "../../envs/pfavatar.yaml"
     log:
@@ -23,5 +24,5 @@ rule bench:
     resources:
         mem_mb=1000,
     shell:
-        "python -m pfavatar.entry.bench --set {wildcards.bench_set} --subjects {params.subjects:q} --results ."
+        "python -m pfavatar.entry.bench --set {wildcards.bench_set} --subjects {params.subjects:q} --tracks {params.tracks:q} --results ."
         " --out {output} --log {log}"

@@ -11,6 +11,7 @@ rule tables:
     params:
         subjects=lambda wc: json.dumps(table_subjects(wc)),
         variants=json.dumps(list(settings.table_variants(config))),
+        tracks=json.dumps(list(settings.bench_config(config).tracks)),
         runs=stage_runs,
         backends=table_backends,
     conda:
@@ -26,4 +27,4 @@ rule tables:
         mem_mb=1000,
     shell:
         "python -m pfavatar.entry.tables --set {wildcards.table_set} --subjects {params.subjects:q} --variants {params.variants:q}"
-        " --backends {params.backends:q} --runs {params.runs:q} --results . --out {output} --log {log}"
+        " --tracks {params.tracks:q} --backends {params.backends:q} --runs {params.runs:q} --results . --out {output} --log {log}"

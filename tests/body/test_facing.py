@@ -1,0 +1,77 @@
+"""A photo whose keypoints say "front" while the body shows its back (left and right swapped, as
+detectors report back views) is fitted facing the right way once the album's colours vote."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import torch
+
+from pfavatar.body.anny_model import AnnyModel
+from pfavatar.body.camera import Camera
+from pfavatar.body.facing import SurfaceColours, consensus_choice, mirrored
+from pfavatar.body.fit import FitConfig, PhotoInput, fit_album, silhouette
+from pfavatar.body.raster import render_mesh
+from pfavatar.body.skeleton import project_keypoints
+from pfavatar.evaluate.fit_accuracy import photo_errors
+
+FAST = FitConfig(global_iters=40, pose_iters=80, refine_rounds=0)
+AZIMUTHS = (0, 25, -30, 40, 180)  # the last photo shows the back
+BACK = len(AZIMUTHS) - 1
+
+
+def front_back_colours(body) -> torch.Tensor:
+    """Red on the front half of every horizontal slice of the canonical body, blue on the back."""
+    v = body.vertices
+    slab = (v[:, 1] / 0.05).long()
+    centre = torch.zeros(int(slab.max()) + 1).index_reduce_(0, slab, v[:, 2], "mean", include_self=False)
+    front = v[:, 2] > centre[slab]
+    return torch.where(front[:, None], torch.tensor([0.9, 0.25, 0.2]), torch.tensor([0.2, 0.3, 0.9]))
+
+
+@pytest.fixture(scope="module")
+def album():
+    model = AnnyModel()
+    true = model.build(model.typical_shape("woman"))
+    colours = front_back_colours(true)
+    photos, truth = [], []
+    for i, az in enumerate(AZIMUTHS):
+        pose = true.make_pose({"l_shoulder": [0, 0, -0.3 - 0.1 * i], "r_elbow": [0, 0, 0.5], "l_knee": [0.2 * i, 0, 0]})
+        cam = Camera.orbit(az, 5, 3.0, 50, 192, 256, target=(0, 0.85, 0))
+        posed = true.pose(pose)
+        kp = np.asarray(project_keypoints(true, cam, posed).body, np.float64)
+        if i == BACK:
+            kp = mirrored(kp)
+        image = render_mesh(cam, posed.vertices, true.faces, vertex_colors=colours, light=None).rgb
+        photos.append(PhotoInput(f"p{i}", kp, 192, 256, silhouette(true, pose, cam).astype(np.float32), image))
+        truth.append((pose, cam))
+    return model, true, photos, truth
+
+
+def rotation_errors(fit, true, truth):
+    return [photo_errors(fit.body, f.pose, f.camera, true, pose, cam, silhouette(true, pose, cam))["rotation_error_deg"]
+            for f, (pose, cam) in zip(fit.photos, truth)]
+
+
+def test_flipped_back_view_is_found_by_colour(album):
+    model, true, photos, truth = album
+    blind = fit_album(model, dict(true.shape), true.canonical_pose, [replace(p, image=None) for p in photos], FAST)
+    assert rotation_errors(blind, true, truth)[BACK] > 90  # the keypoints alone fit the front
+    fit = fit_album(model, dict(true.shape), true.canonical_pose, photos, FAST)
+    errors = rotation_errors(fit, true, truth)
+    assert errors[BACK] < 30 and fit.photos[BACK].facing["mirrored"], (errors, fit.photos[BACK].facing)
+    assert max(errors) < 30, errors
+    assert all(f.used for f in fit.photos), [f.reason for f in fit.photos]
+    assert all(0 < f.facing["colour_disagreement"] < 2 for f in fit.photos), [f.facing for f in fit.photos]
+
+
+def test_consensus_outvotes_one_wrong_photo():
+    """Five photos see the same red vertices; one candidate of the odd photo paints them blue."""
+    red, blue = np.tile([[1.0, 0.2, 0.2]], (300, 1)), np.tile([[0.2, 0.2, 1.0]], (300, 1))
+    seen = np.ones(300, bool)
+    agree = [[SurfaceColours(red, seen)] for _ in range(4)]
+    odd = [SurfaceColours(blue, seen), SurfaceColours(red, seen)]
+    picks, scores = consensus_choice(agree + [odd])
+    assert picks == [0, 0, 0, 0, 1] and max(scores) == 0.0
+    picks, scores = consensus_choice(agree + [[SurfaceColours(blue, seen)]])
+    assert scores[-1] > 0.5 and max(scores[:-1]) == 0.0
