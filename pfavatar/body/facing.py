@@ -82,29 +82,32 @@ def _consensus(chosen: list[SurfaceColours], min_views: int) -> tuple[np.ndarray
     return med, valid
 
 
-def consensus_choice(candidates: list[list[SurfaceColours]], rounds: int = 2, min_views: int = 2,
+def consensus_choice(candidates: list[list[SurfaceColours]], unknown: float = 2.0, rounds: int = 2, min_views: int = 2,
                      min_overlap: int = 200) -> tuple[list[int], list[float]]:
     """Per photo, the index of the candidate (hypothesis) whose colours agree best with the
-    other photos' chosen ones; candidates[n][0] is the keypoint fit's own choice (kept where
-    the colours cannot decide). Returns the picks and each pick's disagreement (NaN: no overlap)."""
+    other photos' chosen ones; candidates[n][0] is the keypoint fit's own choice, kept on ties.
+    A candidate that paints surface no other photo sees has no evidence for or against it: it
+    scores `unknown` x the album's typical (median) disagreement, so it replaces only a pick
+    that disagrees that much (a back view's wrong hypothesis, painting a back onto the front
+    the other photos saw), never a pick that agrees as photos usually do.
+    Returns the picks and each pick's disagreement (NaN: too little overlap to tell)."""
     pick = [0] * len(candidates)
+
+    def scores_of(n: int, cands: list[SurfaceColours]) -> np.ndarray:
+        consensus, valid = _consensus([candidates[m][pick[m]] for m in range(len(candidates)) if m != n], min_views)
+        return np.array([disagreement(c, consensus, valid, min_overlap) for c in cands])
+
     for _ in range(rounds):
+        current = np.array([scores_of(n, [cands[pick[n]]])[0] for n, cands in enumerate(candidates)])
+        typical = float(np.nanmedian(current)) if np.isfinite(current).any() else 0.0
         changed = False
         for n, cands in enumerate(candidates):
             if len(cands) < 2:
                 continue
-            others = [candidates[m][pick[m]] for m in range(len(candidates)) if m != n]
-            consensus, valid = _consensus(others, min_views)
-            scores = np.array([disagreement(c, consensus, valid, min_overlap) for c in cands])
-            if np.isfinite(scores).all():
-                best = int(np.argmin(scores))
-                changed |= best != pick[n]
-                pick[n] = best
+            scores = np.nan_to_num(scores_of(n, cands), nan=unknown * typical)
+            best = int(np.argmin(scores))
+            if scores[best] < scores[pick[n]]:
+                changed, pick[n] = True, best
         if not changed:
             break
-    scores = []
-    for n in range(len(candidates)):
-        others = [candidates[m][pick[m]] for m in range(len(candidates)) if m != n]
-        consensus, valid = _consensus(others, min_views)
-        scores.append(disagreement(candidates[n][pick[n]], consensus, valid, min_overlap))
-    return pick, scores
+    return pick, [float(scores_of(n, [candidates[n][pick[n]]])[0]) for n in range(len(candidates))]

@@ -453,7 +453,7 @@ def fit_album(model: BodyModel, shape: dict[str, float], canonical: CanonicalPos
     typical = float(np.nanmedian(disagreement)) if np.isfinite(disagreement).any() else float("nan")
     for n, (i, fit) in enumerate(zip(usable, fits)):
         p, rel, cam = photos[i], fit.keypoint_error, fit.camera
-        if np.isfinite(disagreement[n]):
+        if np.isfinite(disagreement[n]) and typical > 0:
             fit.facing["colour_disagreement"] = round(float(disagreement[n] / typical), 3)
         if p.mask is not None:
             small = cam.resized(*_mask_size(p, cfg))
@@ -508,7 +508,7 @@ def _choose_facing(rig: "_Rig", photos: list[PhotoInput], losses: torch.Tensor, 
         index.append(order)
         candidates.append([_photo_colours(rig.body, rig.to_pose(pose[n, h].numpy()), _camera(R[n, h], t[n, h], float(f[n]), p), p, cfg)
                            for h in order])
-    picks, _ = consensus_choice(candidates)
+    picks, _ = consensus_choice(candidates, unknown=cfg.max_colour_disagreement)
     for n, k in enumerate(picks):
         if k:
             log.info("photo %s: facing hypothesis %d%s chosen by colour over the keypoints' %d", photos[n].id,

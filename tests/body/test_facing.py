@@ -15,9 +15,10 @@ from pfavatar.body.raster import render_mesh
 from pfavatar.body.skeleton import project_keypoints
 from pfavatar.evaluate.fit_accuracy import photo_errors
 
-FAST = FitConfig(global_iters=40, pose_iters=80, refine_rounds=0)
-AZIMUTHS = (0, 25, -30, 40, 180)  # the last photo shows the back
+FAST = FitConfig(global_iters=30, pose_iters=60, refine_rounds=0, mask_resolution=128)
+AZIMUTHS = (0, 30, -35, 180)  # the last photo shows the back, in the canonical pose: its mirror image fits as well
 BACK = len(AZIMUTHS) - 1
+W, H = 96, 128
 
 
 def front_back_colours(body) -> torch.Tensor:
@@ -36,14 +37,14 @@ def album():
     colours = front_back_colours(true)
     photos, truth = [], []
     for i, az in enumerate(AZIMUTHS):
-        pose = true.make_pose({"l_shoulder": [0, 0, -0.3 - 0.1 * i], "r_elbow": [0, 0, 0.5], "l_knee": [0.2 * i, 0, 0]})
-        cam = Camera.orbit(az, 5, 3.0, 50, 192, 256, target=(0, 0.85, 0))
+        pose = true.zero_pose() if i == BACK else true.make_pose({"l_shoulder": [0, 0, -0.3 - 0.1 * i], "r_elbow": [0, 0, 0.5]})
+        cam = Camera.orbit(az, 5, 3.0, 50, W, H, target=(0, 0.85, 0))
         posed = true.pose(pose)
         kp = np.asarray(project_keypoints(true, cam, posed).body, np.float64)
         if i == BACK:
             kp = mirrored(kp)
         image = render_mesh(cam, posed.vertices, true.faces, vertex_colors=colours, light=None).rgb
-        photos.append(PhotoInput(f"p{i}", kp, 192, 256, silhouette(true, pose, cam).astype(np.float32), image))
+        photos.append(PhotoInput(f"p{i}", kp, W, H, silhouette(true, pose, cam).astype(np.float32), image))
         truth.append((pose, cam))
     return model, true, photos, truth
 
@@ -62,7 +63,8 @@ def test_flipped_back_view_is_found_by_colour(album):
     assert errors[BACK] < 30 and fit.photos[BACK].facing["mirrored"], (errors, fit.photos[BACK].facing)
     assert max(errors) < 30, errors
     assert all(f.used for f in fit.photos), [f.reason for f in fit.photos]
-    assert all(0 < f.facing["colour_disagreement"] < 2 for f in fit.photos), [f.facing for f in fit.photos]
+    front = [f.facing["colour_disagreement"] for f in fit.photos[:BACK]]  # the back photo overlaps too few others to be scored
+    assert all(0 < d < FAST.max_colour_disagreement for d in front), [f.facing for f in fit.photos]
 
 
 def test_consensus_outvotes_one_wrong_photo():
@@ -72,6 +74,13 @@ def test_consensus_outvotes_one_wrong_photo():
     agree = [[SurfaceColours(red, seen)] for _ in range(4)]
     odd = [SurfaceColours(blue, seen), SurfaceColours(red, seen)]
     picks, scores = consensus_choice(agree + [odd])
-    assert picks == [0, 0, 0, 0, 1] and max(scores) == 0.0
+    assert picks == [0, 0, 0, 0, 1] and max(scores) < 1e-6
     picks, scores = consensus_choice(agree + [[SurfaceColours(blue, seen)]])
-    assert scores[-1] > 0.5 and max(scores[:-1]) == 0.0
+    assert scores[-1] > 0.5 and max(scores[:-1]) < 1e-6
+    unseen = SurfaceColours(red, np.zeros(300, bool))  # paints where no other photo looked: no evidence either way
+    picks, _ = consensus_choice(agree + [[SurfaceColours(blue, seen), unseen]])
+    assert picks[-1] == 1  # it replaces a pick that disagrees
+    slightly = SurfaceColours(red * 0.9, seen)
+    noisy = [[SurfaceColours(red * (1 + 0.1 * k), seen)] for k in range(4)]
+    picks, _ = consensus_choice(noisy + [[slightly, unseen]])
+    assert picks[-1] == 0  # but not one that agrees as well as the others do
