@@ -13,7 +13,10 @@ $(STAMP): envs/requirements.txt envs/requirements-nodeps.txt pyproject.toml
 	$(BIN)/pip install --quiet -r envs/requirements.txt
 	$(BIN)/pip install --quiet --no-deps -r envs/requirements-nodeps.txt
 	$(BIN)/pip install --quiet --no-deps -e .
-	npm install --silent --no-save --prefix $(VENV)/node gltf-validator@2.0.0-dev.3.10
+	# one npm call: npm removes what a later call does not name. The avatar page bundles three and
+	# three-vrm with esbuild; the browser test drives Chromium with playwright-core.
+	npm install --silent --no-save --prefix $(VENV)/node gltf-validator@2.0.0-dev.3.10 three@0.187.0 \
+		@pixiv/three-vrm@3.5.5 esbuild@0.28.2 playwright-core@1.65.2
 	touch $(STAMP)
 
 setup: $(STAMP)

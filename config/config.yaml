@@ -95,7 +95,8 @@ profiles:
       weights: {sds: 0.002}
       preserve: {num_points: 20000, batch: 2048}
     synth_video: {seconds: 1.0, fps: 8.0}
-    reenact: {size: 128}
+    animate: {size: 256}            # the demo's videos at half the default size (4x faster on a CPU)
+    reenact: {size: 256}
   realsize_smoke:                   # the real SD 1.5 / OpenPose ControlNet architectures (random weights) at minimum settings: every dtype, device and shape path of real use, on CPU
     synth: {n_photos: 4, gender: 1.0, framing: [1.0, 0.0, 0.0, 0.0], occluder_probability: 0.0, supersample: 1, texture_size: 512, gt_size: 128}
     crops: {size: 128}
@@ -404,7 +405,11 @@ render:                     # the finished avatar -> avatar/<subject>/ (turntabl
   view_size: 512            # side of the 4 GT-protocol views 0/90/180/270
   turntable: true           # write turntable.mp4
   mesh: true                # write avatar.glb
-  rigged: true              # write avatar_rigged.glb: the mesh skinned to the body's skeleton (glTF skin), the walk cycle as its animation
+  rigged: true              # write the take-away exports of that mesh with a texture baked from the NeRF: avatar_rigged.glb (skinned to the
+                            # body's skeleton, the walk cycle as its animation), avatar.vrm (VRM 1.0), avatar.obj + .mtl + avatar_texture.png; exports.json
+  texture_size: 1024        # side of the baked texture atlas (px)
+  texture_faces: 20000      # the exported mesh is decimated to about this many faces before UV unwrapping (0: keep all)
+  page: true                # write index.html: the offline page (viewer of the rigged avatar, views, figures, files); needs make setup's npm packages
   evaluate: true            # evaluation.json against a synthetic album's GT views
   evaluate_body_init: true  # also score the body-only initialisation, for comparison
 
@@ -438,7 +443,7 @@ tryon:                      # text-guided try-on -> tryon/<subject>/<edit>/ (lik
     seed: 0                 # seed of the draw
 
 animate:                    # the avatar performing a motion -> animate/<subject>/<motion>/ (walk, or data/<subject>/motions/<motion>.bvh|npz|json)
-  size: 256                 # frame width and height (px)
+  size: 512                 # frame width and height (px)
   fps: 15.0                 # video frame rate (the motion is resampled to it)
   seconds: 2.0              # video length: the motion loops (moving on) or is cut; 0 = the motion's own length
   camera:                   # a camera following the body
@@ -464,7 +469,7 @@ synth_video:                # synthetic walking videos of a synthetic album's su
   seed: 0                   # background clutter
 
 reenact:                    # a video drives the avatar -> reenact/<subject>/<video>/ (data/<subject>/videos/<video>.mp4|mov|webm)
-  size: 256                 # longer side of the rendered avatar frames (px)
+  size: 512                 # shorter side of the rendered avatar frames = each side-by-side panel's height (landscape) or width (portrait) (px)
   max_frames: 300           # frames read from the video (longer videos are cut)
   pose: {hands: false, min_keypoints: 6}        # MediaPipe keypoints per frame (the pose stage's options)
   fit: {fit_shape: false, refine_rounds: 0}     # the album body fitter per frame (the shape stays the subject's fitted one)

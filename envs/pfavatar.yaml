@@ -28,6 +28,7 @@ dependencies:
       - diffusers==0.43.0
       - docutils==0.22.4
       - dpath==2.2.0
+      - fast-simplification==0.2.0
       - fastjsonschema==2.22.3
       - filelock==4.4.2
       - flatbuffers==25.12.19
@@ -127,5 +128,6 @@ dependencies:
       - urllib3==2.8.0
       - warp-lang==1.19.0
       - wrapt==2.5.2
+      - xatlas==0.0.11
       - yte==1.9.4
       - zipp==4.1.2

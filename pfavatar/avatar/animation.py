@@ -87,7 +87,7 @@ def follow_cameras(body: Body, poses: list[Pose], size: int, cfg: FollowCameraCo
 class AnimateConfig:
     """animate/<subject>/<motion>: `walk` (Anny's walk cycle) or data/<subject>/motions/<motion>.{bvh,npz,json}."""
 
-    size: Annotated[int, Interval(ge=16, le=2048)] = 256  # frame width and height (px)
+    size: Annotated[int, Interval(ge=16, le=2048)] = 512  # frame width and height (px)
     fps: Annotated[float, Interval(ge=1, le=60)] = 15.0  # frames per second of the video (the motion is resampled to it)
     seconds: NonNegative = 2.0  # length of the video: the motion loops (moving on) or is cut; 0 = the motion's own length
     camera: FollowCameraConfig = field(default_factory=FollowCameraConfig)

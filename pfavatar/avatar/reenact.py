@@ -84,7 +84,7 @@ def hold_missing(items: list) -> list:
 class ReenactConfig:
     """reenact/<subject>/<video>: data/<subject>/videos/<video>.mp4|.mov|.webm drives the avatar."""
 
-    size: Annotated[int, Interval(ge=16, le=2048)] = 256  # longer side of the rendered avatar frames (px)
+    size: Annotated[int, Interval(ge=16, le=2048)] = 512  # shorter side of the rendered avatar frames = the height (landscape) or width (portrait) of each side-by-side panel (px)
     max_frames: Count = 300  # frames read from the video (longer videos are cut)
     pose: PoseConfig = field(default_factory=lambda: PoseConfig(hands=False, min_keypoints=6))
     fit: FitConfig = field(default_factory=lambda: FitConfig(fit_shape=False, refine_rounds=0))
@@ -188,12 +188,12 @@ def accuracy(body: Body, track_: Track, truth_body: Body, truth: list[Pose], tru
 
 
 def render_track(avatar: Avatar, track_: Track, size: int, render_cfg, cfg: ReenactConfig) -> list[np.ndarray]:
-    """The avatar in every frame's smoothed pose, seen by that frame's camera (longer side `size`)."""
+    """The avatar in every frame's smoothed pose, seen by that frame's camera (shorter side `size`)."""
     from tqdm import tqdm
 
     frames = []
     for pose, cam in tqdm(track_.smooth, desc="reenact", mininterval=5):
-        s = size / max(cam.width, cam.height)
+        s = size / min(cam.width, cam.height)
         w, h = (max(2, round(cam.width * s / 2) * 2), max(2, round(cam.height * s / 2) * 2))
         frames.append(render_posed(avatar, pose, cam.resized(w, h), render_cfg, cfg.posed, cfg.background)["rgb"])
     return frames

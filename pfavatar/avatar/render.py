@@ -1,4 +1,4 @@
-"""What `avatar/<subject>` holds: GT-protocol views, turntable, GLB (plain and rigged), evaluation, one-page summary.
+"""What `avatar/<subject>` holds: GT-protocol views, turntable, GLB (plain; rigged and textured), VRM, OBJ, evaluation, one-page summary.
 
 The 4 views use the ground-truth cameras of a synthetic album when it has them (so the
 evaluation compares like with like), else the same protocol (yaw 0/90/180/270, whole body in
@@ -8,6 +8,7 @@ frame, 40 degree FOV) around the canonical body.
 from __future__ import annotations
 
 import json
+import logging
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated
@@ -15,7 +16,7 @@ from typing import Annotated
 import cv2
 import numpy as np
 import torch
-from annotated_types import Ge
+from annotated_types import Ge, Interval
 
 from pfavatar.avatar.trainer import render_cameras
 from pfavatar.body.camera import Camera
@@ -23,10 +24,11 @@ from pfavatar.body.config import body_model
 from pfavatar.body.model import CanonicalPose
 from pfavatar.io.atomic import write_json
 from pfavatar.nerf.checkpoint import load_field
-from pfavatar.nerf.export import extract_mesh, write_glb, write_turntable
+from pfavatar.nerf.export import cell_size, extract_mesh, write_glb, write_turntable
 from pfavatar.io.images import read_image, write_png
 
 GT_YAWS = (0, 90, 180, 270)
+log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -36,7 +38,10 @@ class RenderOutputsConfig:
     view_size: Annotated[int, Ge(16)] = 512  # side of the 4 GT-protocol views (PuzzleIOI: 512)
     turntable: bool = True  # write turntable.mp4
     mesh: bool = True  # write avatar.glb (marching cubes with vertex colours)
-    rigged: bool = True  # also write avatar_rigged.glb: that mesh skinned to the body's skeleton, with the walk cycle as its animation
+    rigged: bool = True  # also write the take-away exports of that mesh with a baked texture: avatar_rigged.glb (skinned to the body's skeleton, the walk cycle as its animation), avatar.vrm (VRM 1.0), avatar.obj + .mtl + avatar_texture.png
+    texture_size: Annotated[int, Interval(ge=64, le=8192)] = 1024  # side of the baked texture atlas (px)
+    texture_faces: Annotated[int, Ge(0)] = 20000  # the exported mesh is decimated to about this many faces before UV unwrapping (0: keep all)
+    page: bool = True  # write index.html: the offline page (viewer of the rigged avatar, views, figures, files; needs `make setup`'s npm packages)
     evaluate: bool = True  # evaluation.json against the album's GT views (synthetic albums)
     evaluate_body_init: bool = True  # also score the body-only initialisation (the untrained field), for comparison
 
@@ -58,10 +63,12 @@ def avatar_body(avatar_json: Path, body_cfg):
     return body_model(body_cfg).build(fitted["shape"], CanonicalPose(**fitted["canonical"]))
 
 
-def write_avatar_files(folder: Path, field, occupancy, cams: list[Camera], cfg: RenderOutputsConfig, nerf_cfg, body) -> list[dict]:
+def write_avatar_files(folder: Path, field, occupancy, cams: list[Camera], cfg: RenderOutputsConfig, nerf_cfg, body,
+                       name: str) -> list[dict]:
     """views/rgb_*.png, mask_*.png and cameras.json (yaws 0/90/180/270), turntable.mp4,
-    avatar.glb and avatar_rigged.glb (skinned to `body`, walking) as configured; returns the
-    rendered views (`render_cameras`' dicts)."""
+    avatar.glb and the take-away exports (skinned to `body`, walking; `exports.json` says how
+    close the baked texture is to the NeRF) as configured; returns the rendered views
+    (`render_cameras`' dicts)."""
     with torch.no_grad():
         views = render_cameras(field, occupancy, cams, nerf_cfg)
     (folder / "views").mkdir(exist_ok=True)
@@ -72,14 +79,23 @@ def write_avatar_files(folder: Path, field, occupancy, cams: list[Camera], cfg: 
     if cfg.turntable:
         write_turntable(folder / "turntable.mp4", field, occupancy, nerf_cfg.export, nerf_cfg.render)
     if cfg.mesh:
-        v, f, c = extract_mesh(field, nerf_cfg.export.mesh_resolution, nerf_cfg.export.mesh_density_level)
+        ex = nerf_cfg.export
+        v, f, c = extract_mesh(field, ex.mesh_resolution, ex.mesh_density_level)
         write_glb(folder / "avatar.glb", v, f, c)
         if cfg.rigged:
-            from pfavatar.avatar.rigged import write_rigged_glb
+            from pfavatar.avatar.exports import texture_fidelity, write_exports
             from pfavatar.body.motion import anny_walk
+            from pfavatar.nerf.bake import bake
 
-            walk = anny_walk(body, nerf_cfg.export.turntable_fps)
-            write_rigged_glb(folder / "avatar_rigged.glb", v, f, c, body, walk.poses, walk.fps)
+            mesh = bake(field, v, f, size=cfg.texture_size, max_faces=cfg.texture_faces,
+                        inset=0.5 * cell_size(field, ex.mesh_resolution))
+            walk = anny_walk(body, ex.turntable_fps)
+            files = write_exports(folder, mesh, body, walk.poses, walk.fps, name)
+            fidelity = texture_fidelity(mesh, cams, views)
+            write_json(folder / "exports.json", {"files": files, "faces": len(mesh.faces), "vertices": len(mesh.vertices),
+                                                 "texture_size": cfg.texture_size, "texture_vs_nerf": fidelity})
+            log.info("exports: %d faces, texture vs NeRF PSNR %.2f dB (%.2f dB in the silhouettes)",
+                     len(mesh.faces), fidelity["psnr"], fidelity["psnr_union"])
     return views
 
 

@@ -8,8 +8,10 @@ surface (its triangle's three vertices blended barycentrically), cut to the 4 la
 renormalised. Pose rotations of `pfavatar.body.kinematics` are, for this node layout, exactly
 the joints' local glTF rotations (G_child = G_parent R_about(head)), so a motion becomes the
 animation without conversion: per joint a rotation channel, plus the root's translation.
-The world convention (metres, +Y up, facing +Z) is glTF's own. pygltflib writes the JSON
-structure; buffers are packed here (4-byte aligned, POSITION with min/max).
+The world convention (metres, +Y up, facing +Z) is glTF's own. The surface is the baked UV
+texture (`pfavatar.nerf.bake`) on an unlit material (KHR_materials_unlit): the NeRF's colour is
+already the lit appearance. pygltflib writes the JSON structure; buffers are packed here (4-byte
+aligned, POSITION with min/max). The same file with the `VRMC_vrm` extension is `avatar.vrm`.
 """
 
 from __future__ import annotations
@@ -20,7 +22,8 @@ import torch
 
 from pfavatar.body.model import Body, Pose
 from pfavatar.body.posed_space import SurfaceQuery
-from pfavatar.io.atomic import write_bytes
+from pfavatar.io.images import png_bytes
+from pfavatar.nerf.bake import TexturedMesh
 
 MAX_INFLUENCES = 4
 
@@ -76,10 +79,11 @@ class _Packer:
         return len(self.gltf.accessors) - 1
 
 
-def rigged_glb(vertices: np.ndarray, faces: np.ndarray, colors: np.ndarray, body: Body,
-               motion: list[Pose] | None = None, fps: float = 24.0, name: str = "avatar") -> bytes:
-    """Binary glTF of the canonical avatar mesh skinned to `body`'s skeleton, with `motion` as its animation."""
-    vertices = np.asarray(vertices, np.float32)
+def rigged_glb(mesh: TexturedMesh, body: Body, motion: list[Pose] | None = None, fps: float = 24.0,
+               name: str = "avatar", extensions: dict | None = None) -> bytes:
+    """Binary glTF of the textured canonical avatar mesh skinned to `body`'s skeleton, with `motion`
+    as its animation; `extensions` (name -> object) are added at the top level and declared used."""
+    vertices = np.asarray(mesh.vertices, np.float32)
     joints, weights = transfer_weights(body, vertices)
     J = body.num_joints
     heads = body.joints.numpy().astype(np.float32)
@@ -87,13 +91,23 @@ def rigged_glb(vertices: np.ndarray, faces: np.ndarray, colors: np.ndarray, body
     pack = _Packer(gltf)
     attrs = gl.Attributes(
         POSITION=pack.add(vertices, gl.ARRAY_BUFFER, bounds=True),
-        COLOR_0=pack.add(np.asarray(colors, np.uint8), gl.ARRAY_BUFFER, normalized=True),
+        NORMAL=pack.add(np.asarray(mesh.normals, np.float32), gl.ARRAY_BUFFER),
+        TEXCOORD_0=pack.add(np.asarray(mesh.uv, np.float32), gl.ARRAY_BUFFER),
         JOINTS_0=pack.add(joints.astype(np.uint8 if J <= 256 else np.uint16), gl.ARRAY_BUFFER),
         WEIGHTS_0=pack.add(weights, gl.ARRAY_BUFFER),
     )
-    indices = pack.add(np.asarray(faces, np.uint32).reshape(-1), gl.ELEMENT_ARRAY_BUFFER)
-    gltf.materials.append(gl.Material(name="vertex colours", pbrMetallicRoughness=gl.PbrMetallicRoughness(
-        baseColorFactor=[1.0, 1.0, 1.0, 1.0], metallicFactor=0.0, roughnessFactor=1.0)))
+    indices = pack.add(np.asarray(mesh.faces, np.uint32).reshape(-1), gl.ELEMENT_ARRAY_BUFFER)
+    png = png_bytes(mesh.texture)
+    while len(pack.blob) % 4:
+        pack.blob.append(0)
+    gltf.bufferViews.append(gl.BufferView(buffer=0, byteOffset=len(pack.blob), byteLength=len(png)))
+    pack.blob += png
+    gltf.images.append(gl.Image(bufferView=len(gltf.bufferViews) - 1, mimeType="image/png", name="texture"))
+    gltf.samplers.append(gl.Sampler(magFilter=gl.LINEAR, minFilter=gl.LINEAR_MIPMAP_LINEAR))
+    gltf.textures.append(gl.Texture(source=0, sampler=0))
+    gltf.materials.append(gl.Material(name="baked", extensions={"KHR_materials_unlit": {}}, pbrMetallicRoughness=gl.PbrMetallicRoughness(
+        baseColorTexture=gl.TextureInfo(index=0), metallicFactor=0.0, roughnessFactor=1.0)))
+    gltf.extensionsUsed = ["KHR_materials_unlit", *(extensions or {})]
     gltf.meshes.append(gl.Mesh(name=name, primitives=[gl.Primitive(attributes=attrs, indices=indices, material=0)]))
     # joint nodes 0..J-1 (rest: translation from the parent's head, no rotation), then the mesh node
     for j in range(J):
@@ -109,6 +123,8 @@ def rigged_glb(vertices: np.ndarray, faces: np.ndarray, colors: np.ndarray, body
     gltf.scenes.append(gl.Scene(nodes=[J, 0]))
     if motion:
         _add_animation(gltf, pack, body, motion, fps, heads)
+    if extensions:
+        gltf.extensions = dict(extensions)
     gltf.buffers.append(gl.Buffer(byteLength=len(pack.blob)))
     gltf.set_binary_blob(bytes(pack.blob))
     return b"".join(gltf.save_to_bytes())
@@ -127,7 +143,3 @@ def _add_animation(gltf: gl.GLTF2, pack: _Packer, body: Body, motion: list[Pose]
     anim.samplers.append(gl.AnimationSampler(input=times, output=pack.add(heads[0] + trans), interpolation=gl.ANIM_LINEAR))
     anim.channels.append(gl.AnimationChannel(sampler=len(anim.samplers) - 1, target=gl.AnimationChannelTarget(node=0, path="translation")))
     gltf.animations.append(anim)
-
-
-def write_rigged_glb(path, vertices, faces, colors, body: Body, motion: list[Pose] | None, fps: float) -> None:
-    write_bytes(path, rigged_glb(vertices, faces, colors, body, motion, fps))

@@ -1,9 +1,12 @@
 """Rule `render`: the finished avatar -> avatar/<subject>/.
 
 avatar.safetensors + avatar.json (the canonical NeRF), views/rgb_{000,090,180,270}.png and
-mask_*.png (512 px, GT protocol), turntable.mp4, avatar.glb, avatar_rigged.glb (skinned to the
-body's skeleton, with the walk cycle), evaluation.json (PSNR/SSIM/mask IoU against the GT views
-of a synthetic album, and of the body-only initialisation), summary.png, manifest.json.
+mask_*.png (512 px, GT protocol; gt_*.png the synthetic album's GT views), turntable.mp4,
+avatar.glb, the take-away exports with a baked texture (avatar_rigged.glb skinned to the body's
+skeleton with the walk cycle, avatar.vrm, avatar.obj + .mtl + avatar_texture.png; exports.json),
+evaluation.json (PSNR/SSIM/mask IoU against the GT views of a synthetic album, and of the
+body-only initialisation), contact_sheet.png (the album), summary.png, manifest.json, and
+index.html (the offline page: viewer.js + models.js beside it).
 """
 
 import json
@@ -15,7 +18,7 @@ import numpy as np
 import torch
 
 from pfavatar.avatar.render import (
-    RenderOutputsConfig, gt_views_folder, load_avatar, load_gt, protocol_cameras, summary_page, write_avatar_files,
+    GT_YAWS, RenderOutputsConfig, gt_views_folder, load_avatar, load_gt, protocol_cameras, summary_page, write_avatar_files,
 )
 from pfavatar.avatar.trainer import init_field, render_cameras
 from pfavatar.body.config import BodyConfig, build_body
@@ -24,9 +27,11 @@ from pfavatar.config import from_dict
 from pfavatar.entry import common
 from pfavatar.evaluate.metrics import evaluate_views
 from pfavatar.io.atomic import atomic_dir, write_json
-from pfavatar.io.images import read_image
+from pfavatar.io.images import read_image, write_png
 from pfavatar.nerf.config import NerfConfig
 from pfavatar.nerf.occupancy import OccupancyGrid
+from pfavatar.page.bundle import write_models, write_viewer
+from pfavatar.page.html import avatar_page
 
 
 def main(argv=None):
@@ -50,12 +55,15 @@ def main(argv=None):
     gt_folder = gt_views_folder(Path(args.album)) if cfg.evaluate else None
     cams = protocol_cameras(body, cfg.view_size, gt_folder)
     evaluation = None
+    samples = json.loads((Path(args.prep) / "samples.json").read_text())
     with atomic_dir(args.out) as tmp:
         for name in ("avatar.safetensors", "avatar.json", "loss_curves.png", "album_report.json", "history.json"):
             shutil.copy2(src / name, tmp / name)
-        views = write_avatar_files(tmp, field, occupancy, cams, cfg, nerf_cfg, body)
+        views = write_avatar_files(tmp, field, occupancy, cams, cfg, nerf_cfg, body, samples["subject"])
         if gt_folder is not None:
             gts = load_gt(gt_folder, cfg.view_size)
+            for yaw, (rgb, _) in zip(GT_YAWS, gts):
+                write_png(tmp / "views" / f"gt_{yaw:03d}.png", rgb)
             evaluation = {"avatar": evaluate_views([(v["rgb"], v["alpha"]) for v in views], gts)}
             if cfg.evaluate_body_init:  # the untextured starting bodies: the fitted one and the configured one
                 for key, b in (("body_init", body), ("configured_body_init", build_body(body_cfg))):
@@ -69,7 +77,6 @@ def main(argv=None):
             write_json(tmp / "evaluation.json", evaluation)
             common.log.info("evaluation: %s", {k: v["mean"] for k, v in evaluation.items() if isinstance(v, dict)})
         # the one-page summary
-        samples = json.loads((Path(args.prep) / "samples.json").read_text())
         root = Path(args.prep).parent.parent
         album = [read_image(root / s["image"]) for s in samples["samples"] if s.get("kind") == "photo"][:8]
         grid = Path(args.controlbooth) / "samples.png" if args.controlbooth else None
@@ -93,6 +100,16 @@ def main(argv=None):
                      read_image(src / "loss_curves.png"), lines)
         write_json(tmp / "manifest.json", common.manifest("render", cfg, None, started, nerf=json.loads(args.nerf),
                                                           evaluation=evaluation["avatar"]["mean"] if evaluation else None))
+        if cfg.page:
+            sheet = Path(args.prep) / "contact_sheet.png"
+            if sheet.is_file():
+                shutil.copy2(sheet, tmp / "contact_sheet.png")
+            exports = json.loads((tmp / "exports.json").read_text()) if (tmp / "exports.json").is_file() else None
+            if exports:
+                write_viewer(tmp / "viewer.js")
+                write_models(tmp / "models.js", glb=tmp / "avatar_rigged.glb", vrm=tmp / "avatar.vrm")
+            avatar_page(tmp, samples["subject"], yaws=GT_YAWS, gt=gt_folder is not None, evaluation=evaluation,
+                        coverage=coverage_lines(coverage), exports=exports, notes=lines[:2])
 
 
 if __name__ == "__main__":

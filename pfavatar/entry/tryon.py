@@ -75,7 +75,8 @@ def main(argv=None):
         save_field(tmp / "avatar.safetensors", trainer.field, trainer.occupancy,
                    extra={"subject": meta["subject"], "edit": args.edit, "prompt": edit.prompt, "region": edit.region,
                           "steps": trainer.step, "body": body.to_json()})
-        views = write_avatar_files(tmp, trainer.field, trainer.occupancy, cams, render_cfg, nerf_cfg, body)
+        views = write_avatar_files(tmp, trainer.field, trainer.occupancy, cams, render_cfg, nerf_cfg, body,
+                                   f"{meta['subject']} ({args.edit})")
         after = [v["composite"] for v in views]
         masks = [region_projection(o, c, trainer.region) | region_projection(e, c, trainer.region)
                  for o, e, c in zip(original, views, cams)]

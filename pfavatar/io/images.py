@@ -19,16 +19,24 @@ def to_uint8(img: np.ndarray) -> np.ndarray:
     return (np.clip(img, 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)
 
 
-def write_png(path: str | Path, img: np.ndarray) -> None:
-    """Write RGB(A) or grayscale (float [0,1] or uint8) as PNG, atomically."""
+def png_bytes(img: np.ndarray) -> bytes:
+    """RGB(A) or grayscale (float [0,1] or uint8) encoded as PNG (for files that embed images: GLB)."""
     arr = to_uint8(np.asarray(img))
     if arr.ndim == 3 and arr.shape[2] == 3:
         arr = cv2.cvtColor(arr, cv2.COLOR_RGB2BGR)
     elif arr.ndim == 3 and arr.shape[2] == 4:
         arr = cv2.cvtColor(arr, cv2.COLOR_RGBA2BGRA)
+    ok, data = cv2.imencode(".png", arr)
+    if not ok:
+        raise InputError("could not encode PNG")
+    return data.tobytes()
+
+
+def write_png(path: str | Path, img: np.ndarray) -> None:
+    """Write RGB(A) or grayscale (float [0,1] or uint8) as PNG, atomically."""
+    data = png_bytes(img)
     with atomic_path(Path(path).with_suffix(".png")) as tmp:
-        if not cv2.imwrite(str(tmp), arr):
-            raise InputError(f"{path}: could not write PNG")
+        tmp.write_bytes(data)
 
 
 def read_png(path: str | Path, mode: str = "rgb") -> np.ndarray:

@@ -66,12 +66,28 @@ def write_turntable(path, field, occupancy, cfg: ExportConfig | None = None, ren
     write_video(path, frames, cfg.turntable_fps)
 
 
+def cell_size(field, resolution: int) -> float:
+    """Edge of the smallest marching-cubes cell at `resolution` (the colour query's inset)."""
+    lo, hi = field.bbox_min.cpu().double().numpy(), field.bbox_max.cpu().double().numpy()
+    return float(((hi - lo) / (np.array(grid_shape(lo, hi, resolution)) - 1)).min())
+
+
+@torch.no_grad()
+def surface_colors(field, points: np.ndarray, normals: np.ndarray, inset: float, chunk: int = 1 << 16) -> np.ndarray:
+    """The field's colour (N, 3) float32 in [0, 1] at surface points, queried `inset` metres inside
+    along the outward `normals`: the rendered colour of a surface comes from just behind it."""
+    q = torch.tensor(np.asarray(points) - np.asarray(normals) * inset, dtype=torch.float32)
+    dev = field.bbox_min.device
+    rgb = torch.cat([field(q[i : i + chunk].to(dev))[1].float().cpu() for i in range(0, len(q), chunk)]) if len(q) else torch.zeros(0, 3)
+    return np.clip(rgb.numpy(), 0, 1)
+
+
 @torch.no_grad()
 def extract_mesh(field, resolution: int = 192, level: float = 20.0, chunk: int = 1 << 16):
     """Marching cubes on the density over the bbox -> (vertices (V, 3), faces (F, 3), colours (V, 4) uint8).
 
-    Faces are oriented outward; vertex colours are the field's colour just inside the surface
-    (half a cell along the inward normal), where the rendered colour comes from.
+    Faces are oriented outward; vertex colours are the field's colour half a cell inside the
+    surface (`surface_colors`).
     """
     import trimesh
     from skimage.measure import marching_cubes
@@ -90,10 +106,8 @@ def extract_mesh(field, resolution: int = 192, level: float = 20.0, chunk: int =
     mesh = trimesh.Trimesh(verts + lo, faces, process=False)
     if mesh.volume < 0:  # density is high inside: make the winding outward
         mesh.invert()
-    inward = mesh.vertex_normals * (-0.5 * float(spacing.min()))
-    q = torch.tensor(mesh.vertices + inward, dtype=torch.float32)
-    rgb = torch.cat([field(q[i : i + chunk].to(dev))[1].float().cpu() for i in range(0, len(q), chunk)]).numpy()
-    colors = np.concatenate([(np.clip(rgb, 0, 1) * 255 + 0.5).astype(np.uint8), np.full((len(rgb), 1), 255, np.uint8)], 1)
+    rgb = surface_colors(field, mesh.vertices, mesh.vertex_normals, 0.5 * cell_size(field, resolution), chunk)
+    colors = np.concatenate([(rgb * 255 + 0.5).astype(np.uint8), np.full((len(rgb), 1), 255, np.uint8)], 1)
     return np.asarray(mesh.vertices, dtype=np.float32), np.asarray(mesh.faces, dtype=np.int64), colors
 
 

@@ -1,4 +1,5 @@
-"""The rigged GLB: Khronos-valid, and its skin, played by glTF's rules, moves the mesh as the body moves."""
+"""The rigged GLB and the VRM: Khronos-valid, the VRM's humanoid map names the body's joints, and
+the skin, played by glTF's rules, moves the mesh as the body moves."""
 
 import json
 import os
@@ -12,6 +13,8 @@ import pytest
 import torch
 
 from pfavatar.avatar.rigged import rigged_glb, transfer_weights
+from pfavatar.avatar.vrm import VRM_LICENSE, vrm_extension
+from pfavatar.nerf.bake import TexturedMesh
 from pfavatar.body.posed_space import PosedSpace
 from pfavatar.body.poses import walk_pose
 
@@ -19,14 +22,36 @@ ROOT = Path(__file__).resolve().parents[2]
 VALIDATOR = ROOT / ".venv" / "node" / "node_modules" / "gltf-validator"
 
 
-@pytest.fixture(scope="module")
-def glb(body):
-    """The body mesh itself (pushed 1 cm out) as the avatar, with three walk frames."""
+REQUIRED_BONES = {"hips", "spine", "head", "leftUpperArm", "leftLowerArm", "leftHand", "rightUpperArm", "rightLowerArm",
+                  "rightHand", "leftUpperLeg", "leftLowerLeg", "leftFoot", "rightUpperLeg", "rightLowerLeg", "rightFoot"}
+
+
+def _mesh(body) -> TexturedMesh:
+    """The body mesh itself (pushed 1 cm out) as the avatar, with a planar UV map onto a small texture."""
     normals = torch.nn.functional.normalize(body.vertices - body.vertices.mean(0), dim=1)
     verts = (body.vertices + 0.01 * normals).numpy()
-    colors = np.full((len(verts), 4), 200, np.uint8)
+    lo, hi = verts.min(0), verts.max(0)
+    uv = ((verts[:, :2] - lo[:2]) / (hi[:2] - lo[:2])).astype(np.float32)
+    texture = np.random.default_rng(0).uniform(0, 1, (16, 16, 3)).astype(np.float32)
+    return TexturedMesh(verts, body.faces.numpy().astype(np.uint32), uv, normals.numpy(), texture)
+
+
+@pytest.fixture(scope="module")
+def glb(body):
+    """(vertices, motion, GLB bytes, VRM bytes) with three walk frames."""
+    mesh = _mesh(body)
     motion = [walk_pose(body, p) for p in (0.0, 0.25, 0.5)]
-    return verts, motion, rigged_glb(verts, body.faces.numpy(), colors, body, motion, 10.0)
+    vrm = rigged_glb(mesh, body, motion, 10.0, "test", {"VRMC_vrm": vrm_extension(body, "test")})
+    return mesh.vertices, motion, rigged_glb(mesh, body, motion, 10.0), vrm
+
+
+def _validate(data: bytes, tmp_path: Path) -> dict:
+    assert VALIDATOR.is_dir(), "make setup installs the glTF validator into .venv/node"
+    path = tmp_path / "a.glb"
+    path.write_bytes(data)
+    env = dict(os.environ, NODE_PATH=str(VALIDATOR.parent))
+    run = subprocess.run(["node", str(ROOT / "tests" / "avatar" / "validate_gltf.cjs"), str(path)], capture_output=True, text=True, env=env)
+    return json.loads(run.stdout)
 
 
 def test_weights_are_top4_and_normalised(body):
@@ -36,15 +61,27 @@ def test_weights_are_top4_and_normalised(body):
 
 
 @pytest.mark.skipif(shutil.which("node") is None, reason="node is not installed")
-def test_khronos_validator_reports_no_errors(glb, tmp_path):
-    assert VALIDATOR.is_dir(), "make setup installs the glTF validator into .venv/node"
-    path = tmp_path / "a.glb"
-    path.write_bytes(glb[2])
-    env = dict(os.environ, NODE_PATH=str(VALIDATOR.parent))
-    run = subprocess.run(["node", str(ROOT / "tests" / "avatar" / "validate_gltf.cjs"), str(path)], capture_output=True, text=True, env=env)
-    report = json.loads(run.stdout)
-    assert report["numErrors"] == 0, report["messages"]
+def test_khronos_validator_reports_no_errors_nor_warnings(glb, tmp_path):
+    report = _validate(glb[2], tmp_path)
+    assert report["numErrors"] == 0 and report["numWarnings"] == 0, report["messages"]
     assert report["hasSkins"] and report["animationCount"] == 1
+    vrm = _validate(glb[3], tmp_path)  # the validator does not know VRMC_vrm: it may say so, nothing else
+    assert vrm["numErrors"] == 0, vrm["messages"]
+
+
+def test_vrm_humanoid_maps_the_body_skeleton(body, glb):
+    g = gl.GLTF2.load_from_bytes(glb[3])
+    assert "VRMC_vrm" in g.extensionsUsed
+    ext = g.extensions["VRMC_vrm"]
+    assert ext["specVersion"] == "1.0" and ext["meta"]["licenseUrl"] == VRM_LICENSE
+    assert "Apache License 2.0" in ext["meta"]["thirdPartyLicenses"] and ext["meta"]["name"] == "test" and ext["meta"]["authors"]
+    bones = {b: v["node"] for b, v in ext["humanoid"]["humanBones"].items()}
+    assert REQUIRED_BONES | {"chest", "neck", "leftShoulder"} <= set(bones)
+    names = {b: g.nodes[n].name for b, n in bones.items()}
+    assert names["hips"] == "root" and names["leftUpperArm"] == "upperarm01.L" and names["rightFoot"] == "foot.R"
+    # the character's left is +X (the body faces +Z)
+    assert body.joints[bones["leftHand"], 0] > 0.3 > -0.3 > body.joints[bones["rightHand"], 0]
+    assert len(set(bones.values())) == len(bones)
 
 
 def _trs(node, rotation=None, translation=None):
@@ -60,7 +97,7 @@ def _trs(node, rotation=None, translation=None):
 
 def test_gltf_skinning_matches_the_body_pose(body, glb):
     """Skin the GLB at animation frame 1 by the glTF rules; compare with the body's own skinning."""
-    verts, motion, data = glb
+    verts, motion, data, _ = glb
     g = gl.GLTF2.load_from_bytes(data)
     blob = g.binary_blob()
 

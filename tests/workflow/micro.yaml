@@ -23,4 +23,4 @@ profiles:
       weights: {sds: 0.002}
       album: {rays_per_step: 64, samples_per_ray: 8, surface_points_per_step: 64, fit: {global_iters: 5, pose_iters: 5, refine_iters: 5, refine_rounds: 1, silhouette_vertices: 300, contour_points: 50, mask_resolution: 64}}
       geo: {num_points: 200, batch: 64}
-    render: {view_size: 48}
+    render: {view_size: 48, texture_size: 128, texture_faces: 3000}
