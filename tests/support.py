@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+MICRO = ROOT / "tests" / "workflow" / "micro.yaml"  # the whole chain at the smallest settings (subject `micro`)
 
 
 def run_snakemake(results: Path, targets: list[str], flags: tuple[str, ...] = (),

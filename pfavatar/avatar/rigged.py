@@ -63,15 +63,20 @@ class _Packer:
     def __init__(self, gltf: gl.GLTF2):
         self.gltf, self.blob = gltf, bytearray()
 
+    def view(self, data: bytes, target: int | None = None) -> int:
+        """A 4-byte aligned bufferView of `data`; returns its index."""
+        while len(self.blob) % 4:
+            self.blob.append(0)
+        self.gltf.bufferViews.append(gl.BufferView(buffer=0, byteOffset=len(self.blob), byteLength=len(data), target=target))
+        self.blob += data
+        return len(self.gltf.bufferViews) - 1
+
     def add(self, array: np.ndarray, target: int | None = None, normalized: bool = False, bounds: bool = False) -> int:
         array = np.ascontiguousarray(array)
         width = 1 if array.ndim == 1 else int(np.prod(array.shape[1:]))
-        while len(self.blob) % 4:
-            self.blob.append(0)
-        self.gltf.bufferViews.append(gl.BufferView(buffer=0, byteOffset=len(self.blob), byteLength=array.nbytes, target=target))
-        self.blob += array.tobytes()
+        view = self.view(array.tobytes(), target)
         flat = array.reshape(len(array), width)
-        acc = gl.Accessor(bufferView=len(self.gltf.bufferViews) - 1, componentType=self.COMPONENTS[array.dtype.type],
+        acc = gl.Accessor(bufferView=view, componentType=self.COMPONENTS[array.dtype.type],
                           count=len(array), type=self.TYPES[width], normalized=normalized or None)
         if bounds:
             acc.min, acc.max = flat.min(0).tolist(), flat.max(0).tolist()
@@ -97,12 +102,7 @@ def rigged_glb(mesh: TexturedMesh, body: Body, motion: list[Pose] | None = None,
         WEIGHTS_0=pack.add(weights, gl.ARRAY_BUFFER),
     )
     indices = pack.add(np.asarray(mesh.faces, np.uint32).reshape(-1), gl.ELEMENT_ARRAY_BUFFER)
-    png = png_bytes(mesh.texture)
-    while len(pack.blob) % 4:
-        pack.blob.append(0)
-    gltf.bufferViews.append(gl.BufferView(buffer=0, byteOffset=len(pack.blob), byteLength=len(png)))
-    pack.blob += png
-    gltf.images.append(gl.Image(bufferView=len(gltf.bufferViews) - 1, mimeType="image/png", name="texture"))
+    gltf.images.append(gl.Image(bufferView=pack.view(png_bytes(mesh.texture)), mimeType="image/png", name="texture"))
     gltf.samplers.append(gl.Sampler(magFilter=gl.LINEAR, minFilter=gl.LINEAR_MIPMAP_LINEAR))
     gltf.textures.append(gl.Texture(source=0, sampler=0))
     gltf.materials.append(gl.Material(name="baked", extensions={"KHR_materials_unlit": {}}, pbrMetallicRoughness=gl.PbrMetallicRoughness(

@@ -1,14 +1,16 @@
 """tables/<set> and its Snakemake report on a micro set (two variants: full and no_geo), over a
 results folder whose stage outputs are stand-ins (tiny images): the plan, the real `variant` and
-`tables` rules, the report directive and the report() outputs of every stage with their captions."""
+`tables` rules, the report directive and the report() outputs of every stage with their captions,
+the report written where the README's command says (a path relative to the repository root)."""
 
+import os
 import re
 
 import numpy as np
 import yaml
 
 from pfavatar.io.images import write_png
-from support import run_snakemake
+from support import ROOT, run_snakemake
 
 REPORTED = {"prep/demo": ["contact_sheet.png"], "controlbooth/demo": ["samples.png"],
             "avatar/demo": ["summary.png", "loss_curves.png", "turntable.mp4"],
@@ -39,11 +41,13 @@ def test_report_of_a_micro_tables_run(tmp_path):
                     (target / name).write_bytes(b"\x00\x00\x00\x18ftypmp42")
     evaluations = [p for p, rule in stand_ins if rule.startswith("evaluate_")]
     run_snakemake(results, evaluations, flags=("--touch", "--rerun-triggers", "mtime"), configfiles=(cfg,))  # workflow order
-    html = tmp_path / "report.html"
-    proc = run_snakemake(results, ["tables/micro"], configfiles=(cfg,),
-                         flags=("--rerun-triggers", "mtime", "--report", str(html), "--report-after-run"))
+    run_snakemake(results, ["tables/micro"], configfiles=(cfg,), flags=("--rerun-triggers", "mtime"))
     assert "n/a" in (results / "tables/micro/table4.md").read_text()
+    # the README's form: a path relative to the repository root, where the command is typed
+    html = results / "report.html"
+    proc = run_snakemake(results, ["tables/micro"], configfiles=(cfg,), flags=("--report", os.path.relpath(html, ROOT)))
     assert html.stat().st_size > 10_000
+    assert 'href="report.html"' in (results / "index.html").read_text()
     added = set(re.findall(r"Adding (\S+) \(", proc.stdout + proc.stderr))
     assert {"contact_sheet.png", "samples.png", "summary.png", "loss_curves.png", "turntable.mp4", "table4.md",
             "timing.md"} <= added, added

@@ -3,20 +3,8 @@ what a user sees afterwards: reruns plan nothing, an edit plans only the stages 
 and says which keys changed, a forced rerun trains again instead of resuming a finished run."""
 
 import json
-from pathlib import Path
 
-import pytest
-
-from support import planned_jobs, run_snakemake
-
-MICRO = Path(__file__).with_name("micro.yaml")
-
-
-@pytest.fixture(scope="module")
-def chain(tmp_path_factory):
-    results = tmp_path_factory.mktemp("chain") / "results"
-    run_snakemake(results, ["avatar/micro"], configfiles=(MICRO,))
-    return results
+from support import MICRO, planned_jobs, run_snakemake
 
 
 def edit(tmp_path, text):

@@ -1,7 +1,8 @@
 # Stage 2: the album body fit, BoothAvatar and the finished avatar.
 #   bodyfit/<subject>/      shared body shape + per-photo pose and camera (fit.json), album coverage, fit accuracy on synthetic albums, overlay.png
 #   boothavatar/<subject>/  canonical NeRF (avatar.safetensors + .json), loss history + curves, album fit report, validation renders
-#   avatar/<subject>/       the deliverable: NeRF, 4 GT-protocol views + masks, turntable.mp4, avatar.glb, summary.png, evaluation.json, coverage.json
+#   avatar/<subject>/       the deliverable: NeRF, 4 GT-protocol views + masks, turntable.mp4, avatar.glb, avatar_rigged.glb (textured),
+#                           avatar.vrm, avatar.obj, index.html (the offline page), summary.png, evaluation.json, coverage.json
 
 
 rule bodyfit:
