@@ -8,7 +8,7 @@ import { GLTFLoader } from "three/examples/jsm/loaders/GLTFLoader.js";
 import { OrbitControls } from "three/examples/jsm/controls/OrbitControls.js";
 import { VRMLoaderPlugin } from "@pixiv/three-vrm";
 
-const state = (window.pfavatar = { ready: false, animating: false, vrm: null, error: null });
+const state = (window.pfavatar = { ready: false, animating: false, frames: 0, walkTime: 0, vrm: null, error: null });
 
 function bytes(base64) {
   const text = atob(base64);
@@ -67,6 +67,8 @@ async function showAvatar(models) {
   renderer.setAnimationLoop(() => {
     mixer.update(clock.getDelta());
     if (root) root.position.set(rest.x, root.position.y, rest.z);
+    state.frames += 1;
+    state.walkTime = walk ? walk.time : 0;
     controls.update();
     renderer.render(scene, camera);
   });

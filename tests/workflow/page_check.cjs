@@ -3,6 +3,7 @@
 // errors, failed requests, every requested URL, the time to open, the viewer's state; writes
 // two canvas screenshots 0.5 s apart and one of the whole page.
 // usage: node page_check.cjs <index.html> <out folder>   (NODE_PATH: the folder holding playwright-core)
+const fs = require("fs");
 const path = require("path");
 const { chromium } = require("playwright-core");
 
@@ -24,10 +25,15 @@ const FLAGS = ["--no-sandbox", "--disable-gpu", "--use-angle=swiftshader", "--en
     await page.waitForFunction(() => window.pfavatar && (window.pfavatar.ready || window.pfavatar.error), null, { timeout: 60000 });
     report.open_s = (Date.now() - start) / 1000;
     report.state = await page.evaluate(() => window.pfavatar);
-    const canvas = page.locator("#viewer");
-    await canvas.screenshot({ path: path.join(out, "canvas_a.png") });
-    await page.waitForTimeout(500);
-    await canvas.screenshot({ path: path.join(out, "canvas_b.png") });
+    // the canvas twice, 0.5 s apart, read inside the page (a screenshot's own time would blur the interval)
+    const shots = await page.evaluate(async () => {
+      const canvas = document.getElementById("viewer");
+      const first = { png: canvas.toDataURL("image/png"), walkTime: window.pfavatar.walkTime };
+      await new Promise((resolve) => setTimeout(resolve, 500));
+      return [first, { png: canvas.toDataURL("image/png"), walkTime: window.pfavatar.walkTime }];
+    });
+    shots.forEach((shot, i) => fs.writeFileSync(path.join(out, `canvas_${"ab"[i]}.png`), Buffer.from(shot.png.split(",")[1], "base64")));
+    report.walk_times = shots.map((shot) => shot.walkTime);
     await page.screenshot({ path: path.join(out, "page.png"), fullPage: true });
   } catch (err) {
     report.error = String(err);

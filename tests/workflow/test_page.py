@@ -68,6 +68,7 @@ def test_canvas_shows_the_avatar_walking(page):
     a, b = (read_png(out / n).astype(int)[box] for n in ("canvas_a.png", "canvas_b.png"))
     changed = (np.abs(a - b).max(-1) > 24).mean()
     assert changed > 0.01, changed  # 0.5 s of the walk moves the limbs
+    assert page[0]["walk_times"][0] != page[0]["walk_times"][1]
 
 
 def test_vrm_loads_through_three_vrm(page):
