@@ -17,7 +17,7 @@ body{font-family:system-ui,sans-serif;margin:1.5em auto;max-width:1200px;padding
 h1{margin-bottom:.2em}h2{margin-top:1.6em;border-bottom:1px solid #ccc}
 #viewer{width:100%;height:560px;display:block;border:1px solid #ccc}
 .row{display:flex;gap:6px;flex-wrap:wrap;align-items:flex-start}.row figure{margin:0;text-align:center}
-.row img,.row video{max-width:280px;border:1px solid #ddd}figcaption{font-size:.85em;color:#555}
+.row img{width:240px;border:1px solid #ddd}figcaption{font-size:.85em;color:#555}
 table{border-collapse:collapse}td,th{border:1px solid #ccc;padding:.25em .6em;text-align:right}
 th:first-child,td:first-child{text-align:left}.wide img{max-width:100%}code{background:#f3f3f3;padding:0 .2em}
 button{font-size:1em;margin:.4em 0}
