@@ -7,7 +7,13 @@ import os
 import numpy as np
 import pytest
 
+from pfavatar.testing.accelerator import register as register_standin
+
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
+
+# The stand-in accelerator must exist before the first backward pass of the process: autograd
+# sizes its per-device queues then.
+register_standin()
 
 
 @pytest.fixture(scope="session")
