@@ -4,9 +4,11 @@ One run (sized for at most 8 minutes on one H100, about 1.5 of them building the
 cache the first time; not yet run on a GPU) measures,
 through the product's own classes and the `random-sd15` backend loaded from its cache folder:
 ControlBooth steps at 512 px (LoRA and full fine-tune, with and without gradient checkpointing),
-prior sampling (the priors stage's own `generate_priors`), BoothAvatar steps (3D-SDS + L_geo,
-`BoothAvatar.train_step`) at each resolution of the default schedule with the VAE encoder's
-share, and the NeRF renderer (pure torch and tiny-cuda-nn when importable). It prints one table
+prior sampling (the priors stage's own `generate_priors`), BoothAvatar as the workflow configures
+it (the LoRA that the ControlBooth measurement saved, the album term on a synthetic album, L_geo,
+occupancy updates, validation renders and checkpoints, on the trainer's own device) at each
+resolution of the default schedule with the VAE encoder's share, and the NeRF renderer (pure
+torch and tiny-cuda-nn when importable). It prints one table
 with each stage's wall time extrapolated to the default config against the targets:
 ControlBooth <= 90 s and <= 16 GB, priors (200 images) <= 60 s, BoothAvatar <= 15 min. A section
 that fails becomes a row with its error (the other sections still run; exit status 1), so one
@@ -40,6 +42,7 @@ from pfavatar.diffusion.guidance import GuidanceModel
 from pfavatar.diffusion.priors import PriorsConfig, generate_priors
 from pfavatar.nerf.config import FieldConfig, HashGridConfig, NerfConfig, OccupancyConfig, RenderConfig
 from pfavatar.nerf.occupancy import OccupancyGrid
+from pfavatar.synth.config import SynthConfig
 from pfavatar.testing.bench import fake_tuples, sync
 from pfavatar.nerf.render import render
 
@@ -57,14 +60,16 @@ class Plan:
     prior_steps: int  # sampler steps per prior image
     sds: TrainConfig  # BoothAvatar schedule measured (resolution points, UNet side)
     nerf: NerfConfig
+    album: SynthConfig  # the synthetic album of the album term
 
 
-REAL = Plan("random-sd15", 512, 3, 1, PriorsConfig().steps, TrainConfig(), NerfConfig())
+REAL = Plan("random-sd15", 512, 3, 1, PriorsConfig().steps, TrainConfig(), NerfConfig(), SynthConfig(n_photos=4))
 SMOKE = Plan(
     "tiny", 32, 1, 2, 2,
     TrainConfig(steps=8, resolution=ScheduleConfig("step", ((0.0, 16.0), (0.5, 32.0))), unet_resolution=32),
     NerfConfig(field=FieldConfig(hash_grid=HashGridConfig(n_levels=4, log2_table_size=12, max_resolution=64), hidden_dim=16),
-               occupancy=OccupancyConfig(resolution=16, warmup_steps=0), render=RenderConfig(step_size=0.05, max_steps=64)),
+               occupancy=OccupancyConfig(resolution=16, warmup_steps=0, update_every=2), render=RenderConfig(step_size=0.05, max_steps=64)),
+    SynthConfig(n_photos=2, width=64, height=96, gt_size=64, texture_size=128, supersample=1, occluder_probability=0.0),
 )
 
 
@@ -89,7 +94,9 @@ def release(device: torch.device) -> None:
         torch.cuda.empty_cache()
 
 
-def controlbooth_rows(plan: Plan, backend: DiffusionConfig) -> list[dict]:
+def controlbooth_rows(plan: Plan, backend: DiffusionConfig, work: Path) -> list[dict]:
+    """ControlBooth steps in each fine-tuning setting; the default setting's weights are saved to
+    work/controlbooth for the BoothAvatar measurement (the personalized guidance it loads)."""
     default = ControlBoothConfig()
     rows = []
     for finetune in ("lora", "full"):
@@ -99,6 +106,8 @@ def controlbooth_rows(plan: Plan, backend: DiffusionConfig) -> list[dict]:
             tr = ControlBooth(cfg, backend, fake_tuples(1, plan.resolution, "photo"), fake_tuples(1, plan.resolution, "prior"))
             s, peak = measure(tr.train_step, plan.steps, tr.device)
             is_default = finetune == default.finetune and checkpointing == default.gradient_checkpointing
+            if is_default:
+                tr.save_weights(work / "controlbooth")
             rows.append(dict(
                 stage="controlbooth", setting=f"{finetune}, checkpointing {'on' if checkpointing else 'off'}, {plan.resolution} px",
                 rate=f"{s:.3f} s/step", peak_gb=peak, wall_s=default.max_steps * s,
@@ -138,15 +147,41 @@ def priors_row(plan: Plan, backend: DiffusionConfig, body, work: Path) -> dict:
                 ok=wall <= TARGETS["priors_s"], load_s=load_s)
 
 
-def boothavatar_rows(plan: Plan, backend: DiffusionConfig, body) -> list[dict]:
-    """BoothAvatar.train_step (render, VAE encode, ControlNet + UNet with CFG, SDS, L_geo; no album
-    term) at each resolution of the schedule, with the shares of the VAE encoder's forward +
-    backward and of the NeRF render (on the device the trainer keeps the field on)."""
-    gm = GuidanceModel.load(backend)
+def synthetic_album(plan: Plan, work: Path):
+    """(results root with samples.json, the album's true fit) of a small synthetic album: a
+    BoothAvatar step costs the same for any album size."""
+    from pfavatar.body.anny_model import AnnyModel
+    from pfavatar.body.fit import AlbumFit
+    from pfavatar.synth.config import SynthConfig
+    from pfavatar.synth.generator import album_samples, generate, ground_truth_fit
+
+    root = work / "results"
+    out = root / "data" / "bench"
+    out.mkdir(parents=True)
+    generate(plan.album, "bench", out)
+    samples = album_samples(out, root, "woman")
+    (root / "samples.json").write_text(json.dumps(samples))
+    return root, AlbumFit.from_json(ground_truth_fit(out, [x["id"] for x in samples["samples"]]), AnnyModel())
+
+
+def boothavatar_rows(plan: Plan, backend: DiffusionConfig, work: Path) -> list[dict]:
+    """BoothAvatar as the workflow runs it: the ControlBooth LoRA (when its measurement saved one),
+    the album term, L_geo and the occupancy updates, at each resolution of the schedule over one
+    occupancy-update period (one warm-up step first; the rows stay on the device until the
+    window's end, like a log line); validation renders and checkpoints timed once each and added
+    at the default config's rate. Also the VAE encoder's and the render's shares of a step."""
+    from pfavatar.avatar.album_term import AlbumTerm
+    from pfavatar.avatar.trainer import render_cameras
+    from pfavatar.entry.boothavatar import validation_cameras
+
+    lora = work / "controlbooth"
+    gm = GuidanceModel.load(backend, lora if lora.is_dir() else None)
     default = BoothAvatarConfig()
-    cfg = replace(default, train=plan.sds, album=replace(default.album, enabled=False))
-    tr = BoothAvatar(cfg, plan.nerf, body, guidance=gm, class_word="woman")
-    total = default.train.steps
+    cfg = replace(default, train=plan.sds)
+    root, fit = synthetic_album(plan, work)
+    album = AlbumTerm.build(root / "samples.json", root, fit, cfg.album)
+    tr = BoothAvatar(cfg, plan.nerf, fit.body, guidance=gm, album=album, class_word="woman")
+    total, window = default.train.steps, plan.nerf.occupancy.update_every
     counts: dict[int, int] = {}  # steps at each render resolution: the plan's schedule over the default step count
     for step in range(total):
         r = int_at(plan.sds.resolution, step, total)
@@ -157,17 +192,30 @@ def boothavatar_rows(plan: Plan, backend: DiffusionConfig, body) -> list[dict]:
         img = torch.rand(1, 3, size, size, device=gm.device, requires_grad=True)
         gm.encode_images(img).sum().backward()
 
+    def steps(first: int) -> None:
+        for s in range(first, first + window):  # includes one occupancy update
+            tr._pending.append(tr.train_step(s, total))
+        tr.flush()
+
     vae_s, _ = measure(vae_pass, plan.steps, gm.device)
-    field_device = tr.field.bbox_min.device  # where the trainer keeps the NeRF
     rows, wall = [], 0.0
     for res, n in sorted(counts.items()):
-        step = next(s for s in range(total) if int_at(plan.sds.resolution, s, total) == res)
-        s, peak = measure(lambda: tr.train_step(step, total), plan.steps, gm.device)
-        render_s, _ = measure(lambda: render_pass(tr.field, tr.occupancy, res, plan.nerf), plan.steps, field_device)
+        first = next(s for s in range(total) if int_at(plan.sds.resolution, s, total) == res)
+        first = (first // window + 1) * window - 1  # a window that starts just before an update
+        window_s, peak = measure(lambda: steps(first), 1, gm.device)
+        s = window_s / window
+        render_s, _ = measure(lambda: render_pass(tr.field, tr.occupancy, res, plan.nerf), plan.steps, tr.device)
         wall += n * s
         rows.append(dict(stage="boothavatar", setting=f"render {res} px -> UNet {size} px, {n} steps",
-                         rate=f"{s:.3f} s/step (VAE enc fwd+bwd {vae_s / s:.0%}, render on {field_device.type} {render_s / s:.0%})",
+                         rate=f"{s:.3f} s/step (VAE enc fwd+bwd {vae_s / s:.0%}, render on {tr.device.type} {render_s / s:.0%})",
                          peak_gb=peak, wall_s=n * s, target="", ok=None, vae_s=vae_s, render_s=render_s, step_s=s))
+    cams = validation_cameras(fit.body, default.train.validation_size)
+    val_s, _ = measure(lambda: render_cameras(tr.field, tr.occupancy, cams, plan.nerf), 1, tr.device)
+    ckpt_s, _ = measure(lambda: tr._save(work / "state", "bench"), 1, tr.device)
+    periodic = val_s * (total // default.train.validate_every) + ckpt_s * (total // default.train.checkpoint_every)
+    rows.append(dict(stage="boothavatar", setting="validation renders and checkpoints", rate=f"{val_s:.2f} s + {ckpt_s:.2f} s each",
+                     peak_gb=None, wall_s=periodic, target="", ok=None))
+    wall += periodic
     rows.append(dict(stage="boothavatar", setting=f"whole schedule, {total} steps", rate="", peak_gb=None,
                      wall_s=wall, target=f"<= {TARGETS['boothavatar_s'] / 60:.0f} min", ok=wall <= TARGETS["boothavatar_s"]))
     del tr, gm
@@ -231,9 +279,9 @@ def main(argv=None) -> list[dict]:
           f"backend {plan.backend}, setup {time.perf_counter() - t0:.0f} s", flush=True)
     with tempfile.TemporaryDirectory() as work:
         sections = [
-            ("controlbooth", lambda: controlbooth_rows(plan, backend)),
+            ("controlbooth", lambda: controlbooth_rows(plan, backend, Path(work))),
             ("priors", lambda: [priors_row(plan, backend, body, Path(work))]),
-            ("boothavatar", lambda: boothavatar_rows(plan, backend, body)),
+            ("boothavatar", lambda: boothavatar_rows(plan, backend, Path(work))),
             ("nerf render", lambda: nerf_rows(plan, body, device)),
         ]
         rows = []

@@ -193,7 +193,7 @@ diffusion:                  # the diffusion backend shared by priors, controlboo
   controlnet: lllyasviel/control_v11p_sd15_openpose        # OpenPose ControlNet: hub id, local diffusers folder, or "tiny"
   revision: ""              # hub revision of both models ("" = default branch)
   variant: ""               # weight file variant, e.g. "fp16" ("" = full-precision files)
-  device: auto              # auto (cuda when available, else cpu) | cpu | cuda | cuda:N
+  device: auto              # the one device of every torch stage (diffusion, BoothAvatar, render, try-on, animate, reenact, evaluation): auto (cuda when available, else cpu) | cpu | cuda | cuda:N; an absent CUDA is an error, never a silent CPU run
   mixed_precision: auto     # auto (bf16 on CUDA, fp32 on CPU) | no | bf16 | fp16; trainable weights stay fp32
   tiny_cache: cache/diffusion  # where the "tiny" backend is built once (relative to results/)
 
@@ -257,6 +257,7 @@ nerf:                       # the avatar's Instant-NGP field, occupancy grid, re
     hidden_dim: 64              # width of the density and colour MLPs
     geo_feature_dim: 15         # features passed from the density MLP to the colour MLP
     density_activation: trunc_exp  # raw + prior bias -> density: trunc_exp or softplus
+    precision: fp32         # the MLPs' compute: fp32 | bf16 | fp16 (autocast; weights, Adam state and densities stay fp32; fp16 on CUDA only). bf16 is the fast choice on a recent GPU
     mesh_prior:
       sigma_inside: 100.0       # density (1/m) inside the body mesh at initialization: ~opaque through 5 cm
       shell_width: 0.01         # metres: width of the smooth sigmoid shell around the mesh surface
@@ -297,6 +298,7 @@ boothavatar:                # stage 2: distil the canonical NeRF avatar -> booth
     lr: 0.01                # Adam learning rate of hash grid and MLPs; schedulable: a number or {kind: linear|step|cosine, points: [[where, value], ...], unit: fraction|step}
     resolution: {kind: step, points: [[0.0, 64], [0.25, 128], [0.5, 256], [0.75, 512]]}  # NeRF render side (px) over training: multi-resolution (a number = ablation "one fixed resolution")
     unet_resolution: 512    # renders are upsampled to this side for the VAE/UNet (tiny backend: 64)
+    upsample: image         # image: the render is upsampled to unet_resolution before the VAE encodes it (the paper); latents: the VAE encodes the render at its own side and the latents are upsampled (a cheaper encode below unet_resolution)
     checkpoint_every: 500   # steps between resumable checkpoints (0 = none); removed once the stage has finished
     validate_every: 500     # steps between validation renders (0 = never)
     validation_size: 128    # side of validation renders
@@ -391,7 +393,6 @@ evaluate:                   # identity and image metrics -> evaluate/samples/<su
   clip_path: ""             # CLIP ViT-B/32: local transformers folder or hub id (openai/clip-vit-base-patch32); "" = CLIP-I/CLIP-T n/a
   dino_path: ""             # DINO ViT-S/16: local transformers ViT folder or hub id (facebook/dino-vits16); "" = DINO n/a
   lpips_path: ""            # local folder with VGG-16 weights (vgg16*.safetensors or torchvision's vgg16-*.pth; optional lpips vgg.pth); "" = LPIPS n/a
-  device: auto              # auto (cuda when available) | cpu | cuda | cuda:N
   samples_per_view: 2       # stage-1 samples per novel-pose view (controlbooth.sample_views), each with its own seed
   sample_seed: 1000         # first seed of the stage-1 samples
   prompt: "a photo of a {class_word}, {view}, full body"       # CLIP-T text of a full-body image ({view}: front view, ...)

@@ -73,6 +73,12 @@ def subject_of(wildcards):
     return wildcards.subject, getattr(wildcards, "variant", None)
 
 
+def torch_device(wildcards):
+    """Param function (untracked: the device changes no result): `diffusion.device`, the device
+    of every torch stage, for stages that load no diffusion model."""
+    return settings.stage_config(config, "diffusion", *subject_of(wildcards)).device
+
+
 def synth_name(subject):
     """The synthetic album name of a subject whose album is under data/synth/<name>/, else None."""
     path = settings.album_path(config, subject, ROOT)

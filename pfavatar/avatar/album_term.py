@@ -69,6 +69,7 @@ class AlbumTerm:
 
     def __init__(self, entries: list[PhotoEntry], report: list[dict], cfg: AlbumConfig):
         self.entries, self.report, self.cfg = entries, report, cfg
+        self.device = torch.device("cpu")  # where `loss` computes (the trainer sets its own); rays are drawn on the host
 
     def __len__(self) -> int:
         return sum(len(e.source.person_idx) for e in self.entries)
@@ -134,32 +135,34 @@ class AlbumTerm:
 
     def loss(self, field_fn, generator: torch.Generator) -> dict[str, torch.Tensor]:
         """Photometric (person pixels, over a random background), silhouette and opacity terms on a ray batch."""
+        dev = self.device
         b = self.batch(generator)
         n, S = b.valid.shape
         flat = b.points.reshape(-1, 3)
-        vf = b.valid.reshape(-1)
-        sigma = torch.zeros(flat.shape[0])
-        rgb = torch.zeros(flat.shape[0], 3)
+        vf = b.valid.reshape(-1)  # selected on the host, so the device never has to report a count
+        pts = flat[vf].to(dev)
+        sigma = torch.zeros(flat.shape[0], device=dev)
+        rgb = torch.zeros(flat.shape[0], 3, device=dev)
         if vf.any():
-            s, c = field_fn(flat[vf])
-            where = (vf.nonzero()[:, 0],)
+            s, c = field_fn(pts)
+            where = (vf.nonzero()[:, 0].to(dev),)
             sigma = sigma.index_put(where, s.float())
             rgb = rgb.index_put(where, c.float())
-        color, alpha = composite_rays(sigma.view(n, S), rgb.view(n, S, 3), b.deltas)
-        bg = torch.rand(1, 3, generator=generator)
+        color, alpha = composite_rays(sigma.view(n, S), rgb.view(n, S, 3), b.deltas.to(dev))
+        bg = torch.rand(1, 3, generator=generator).to(dev)
         person = b.label == PERSON
         over = color + (1 - alpha[:, None]) * bg
-        photometric = self._colour(over - b.rgb)[person].mean() if person.any() else alpha.sum() * 0
-        silhouette = ((alpha - person.float()) ** 2).mean()
+        photometric = self._colour(over - b.rgb.to(dev))[person].mean() if person.any() else alpha.sum() * 0
+        silhouette = ((alpha - person.float().to(dev)) ** 2).mean()
         a = alpha.clamp(1e-4, 1 - 1e-4)
         opacity = -(a * a.log() + (1 - a) * (1 - a).log()).mean()
         terms = {"photo": photometric, "silhouette": silhouette, "opacity": opacity}
         if self.cfg.prior_weight > 0 and vf.any():
-            terms["prior"] = field_fn.density_residual(flat[vf]).float().square().mean()
+            terms["prior"] = field_fn.density_residual(pts).float().square().mean()
         if self.cfg.surface_weight > 0:
             pairs = [self.entries[i].source.surface(max(1, self.cfg.surface_points_per_step // self.cfg.photos_per_step), generator)
                      for i in self._chosen(generator) if len(self.entries[i].source.surface_points)]
             if pairs:
                 pts, target = torch.cat([p[0] for p in pairs]), torch.cat([p[1] for p in pairs])
-                terms["surface"] = self._colour(field_fn(pts)[1].float() - target).mean()
+                terms["surface"] = self._colour(field_fn(pts.to(dev))[1].float() - target.to(dev)).mean()
         return terms

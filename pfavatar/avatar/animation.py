@@ -34,10 +34,11 @@ class Avatar:
     body: Body
 
 
-def load_avatar(folder: Path, body_cfg: BodyConfig = BodyConfig()) -> Avatar:
-    """avatar/<subject> (or boothavatar/<subject>) -> the avatar; `body_cfg` picks the backend (and SMPL-X files)."""
+def load_avatar(folder: Path, body_cfg: BodyConfig = BodyConfig(), device: torch.device | str = "cpu") -> Avatar:
+    """avatar/<subject> (or boothavatar/<subject>) -> the avatar, its NeRF on `device`; `body_cfg`
+    picks the backend (and SMPL-X files)."""
     folder = Path(folder)
-    field, occupancy = load_field(folder / "avatar.safetensors")
+    field, occupancy = load_field(folder / "avatar.safetensors", device)
     meta = json.loads((folder / "avatar.json").read_text())
     fitted = meta.get("extra", {}).get("body")
     if not fitted:
@@ -55,7 +56,7 @@ def render_posed(avatar: Avatar, pose: Pose, camera, render_cfg: RenderConfig, p
     """rgb (H, W, 3) over `bg` and opacity (H, W), numpy, of the avatar in `pose` seen by `camera`."""
     field, occ = posed_avatar(avatar.field, avatar.occupancy, avatar.body, pose, posed_cfg)
     out = render(field, occ, camera, bg_color=torch.tensor(bg, dtype=torch.float32), cfg=render_cfg)
-    return {"rgb": out["rgb"].clamp(0, 1).numpy(), "opacity": out["opacity"].clamp(0, 1).numpy()}
+    return {"rgb": out["rgb"].clamp(0, 1).cpu().numpy(), "opacity": out["opacity"].clamp(0, 1).cpu().numpy()}
 
 
 @dataclass(frozen=True)

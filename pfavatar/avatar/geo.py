@@ -54,7 +54,8 @@ def _sample_surface(vertices: np.ndarray, faces: np.ndarray, n: int, rng: np.ran
 class GeoSampler:
     """On- and off-mesh points around the given part meshes, in canonical space."""
 
-    def __init__(self, parts: list[tuple[np.ndarray, np.ndarray]], body: tuple[np.ndarray, np.ndarray], cfg: GeoConfig, seed: int):
+    def __init__(self, parts: list[tuple[np.ndarray, np.ndarray]], body: tuple[np.ndarray, np.ndarray], cfg: GeoConfig, seed: int,
+                 device: torch.device | str = "cpu"):
         rng = np.random.default_rng(seed)
         self.cfg = cfg
         verts = np.concatenate([p[0] for p in parts])
@@ -73,13 +74,14 @@ class GeoSampler:
         nearest, _ = tree.query(off)
         keep = nearest > 0.7 * dist[:, 0]
         off = off[keep][: cfg.num_points]
-        self.on = torch.as_tensor(on, dtype=torch.float32)
-        self.off = torch.as_tensor(off, dtype=torch.float32)
+        self.on = torch.as_tensor(on, dtype=torch.float32, device=device)
+        self.off = torch.as_tensor(off, dtype=torch.float32, device=device)
 
     def batch(self, generator: torch.Generator) -> tuple[torch.Tensor, torch.Tensor]:
+        """A random subset of each kind, on the points' device (indices drawn on the host)."""
         b = self.cfg.batch
-        i = torch.randint(0, len(self.on), (min(b, len(self.on)),), generator=generator)
-        j = torch.randint(0, len(self.off), (min(b, len(self.off)),), generator=generator)
+        i = torch.randint(0, len(self.on), (min(b, len(self.on)),), generator=generator).to(self.on.device)
+        j = torch.randint(0, len(self.off), (min(b, len(self.off)),), generator=generator).to(self.off.device)
         return self.on[i], self.off[j]
 
 

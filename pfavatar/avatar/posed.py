@@ -43,8 +43,10 @@ class PosedField(nn.Module):
         super().__init__()
         self.canonical, self.space, self.canonical_occupancy = field, space, canonical_occupancy
         lo, hi = space.bounds
-        self.register_buffer("bbox_min", torch.tensor(lo, dtype=torch.float32))
-        self.register_buffer("bbox_max", torch.tensor(hi, dtype=torch.float32))
+        device = field.bbox_min.device  # rendered where the canonical field lives
+        self.register_buffer("bbox_min", torch.tensor(lo, dtype=torch.float32, device=device))
+        self.register_buffer("bbox_max", torch.tensor(hi, dtype=torch.float32, device=device))
+        self.host_bbox = (tuple(map(float, lo)), tuple(map(float, hi)))
 
     def _query(self, x: torch.Tensor, with_color: bool):
         m = self.space.to_canonical(x.detach().cpu().numpy())

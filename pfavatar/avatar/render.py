@@ -45,10 +45,10 @@ class RenderOutputsConfig:
             raise ValueError("rigged: true needs mesh: true (the rigged GLB skins that mesh)")
 
 
-def load_avatar(folder: Path, body_cfg):
+def load_avatar(folder: Path, body_cfg, device: torch.device | str = "cpu"):
     """(field, occupancy, body) of a `boothavatar/<subject>` (or `avatar/<subject>`) folder: the
-    NeRF and the fitted canonical body it lives in."""
-    field, occupancy = load_field(Path(folder) / "avatar.safetensors")
+    NeRF (on `device`) and the fitted canonical body it lives in."""
+    field, occupancy = load_field(Path(folder) / "avatar.safetensors", device)
     return field, occupancy, avatar_body(Path(folder) / "avatar.json", body_cfg)
 
 

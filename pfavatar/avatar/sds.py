@@ -63,10 +63,10 @@ def weight(alphas_cumprod_t: torch.Tensor, kind: str) -> torch.Tensor:
 
 @dataclass
 class SDSResult:
-    loss: torch.Tensor  # scalar, differentiable w.r.t. the latents (0 and detached when skipped)
-    grad_norm: float  # mean per-sample L2 norm of the (clipped) SDS gradient
+    loss: torch.Tensor  # scalar, differentiable w.r.t. the latents (0 with a zero gradient when skipped)
+    grad_norm: torch.Tensor  # mean per-sample L2 norm of the (clipped) SDS gradient (0-dim; nan when skipped)
     t: torch.Tensor  # the timesteps used
-    skipped: bool  # True when the gradient was non-finite and the step was dropped
+    skipped: torch.Tensor  # 0-dim bool: the gradient was non-finite and the term was dropped
 
 
 def sds_loss(
@@ -80,7 +80,10 @@ def sds_loss(
     grad_clip_value: float = 0.0,
     generator: torch.Generator | None = None,
 ) -> SDSResult:
-    """One SDS term on `latents` (B,C,h,w), differentiable back to whatever produced them."""
+    """One SDS term on `latents` (B,C,h,w), differentiable back to whatever produced them.
+
+    The non-finite guard is decided on the device (a dropped term has a zero target distance),
+    so the term costs no host sync."""
     abar = alphas_cumprod.to(latents.device, torch.float32)[t].view(-1, 1, 1, 1)
     noise = torch.randn(latents.shape, generator=generator, dtype=torch.float32).to(latents.device)
     with torch.no_grad():
@@ -94,8 +97,9 @@ def sds_loss(
         if grad_clip > 0:
             grad = grad * (grad_clip / norms.clamp(min=grad_clip)).clamp(max=1.0).view(-1, 1, 1, 1)
             norms = grad.flatten(1).norm(dim=1)
-    if not torch.isfinite(grad).all():
-        return SDSResult(loss=latents.sum() * 0.0, grad_norm=float("nan"), t=t, skipped=True)
+        finite = torch.isfinite(grad).all()
+        grad = torch.where(finite, grad, torch.zeros_like(grad))
     target = (x - grad).detach()
     loss = 0.5 * torch.nn.functional.mse_loss(latents.float(), target, reduction="sum") / latents.shape[0]
-    return SDSResult(loss=loss, grad_norm=float(norms.mean()), t=t, skipped=False)
+    grad_norm = torch.where(finite, norms.mean(), torch.full_like(norms.mean(), float("nan")))
+    return SDSResult(loss=loss, grad_norm=grad_norm, t=t, skipped=~finite)

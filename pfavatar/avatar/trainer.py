@@ -5,7 +5,10 @@ canonical NeRF at the scheduled resolution, upsample it for the UNet, and take a
 conditioned on the body's skeleton map from that camera and a view-dependent prompt; add L_geo
 on the hand and face part meshes; add the album's photometric + silhouette terms on fitted
 photo rays. Checkpoints (resumable), periodic validation renders and a loss history per term.
-Deterministic on CPU for a seed: every draw comes from the trainer's generators.
+Deterministic on CPU for a seed: every draw comes from the trainer's generators, which live on
+the CPU, so a run on an accelerator draws the same numbers. Everything trained lives on the
+trainer's device; a step reads nothing back from it except what the renderer must size: the
+loss row stays on the device until the next log line (`log_every`) turns the rows into numbers.
 """
 
 from __future__ import annotations
@@ -14,7 +17,7 @@ import logging
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Annotated, Callable
+from typing import Annotated, Callable, Literal
 
 import numpy as np
 import torch
@@ -31,7 +34,7 @@ from pfavatar.body.sampler import CameraSampler, CameraSamplerConfig
 from pfavatar.config import Count, NonNegative, NonNegativeInt, Positive, from_dict
 from pfavatar.nerf.config import NerfConfig
 from pfavatar.nerf.field import AvatarField
-from pfavatar.nerf.field import make_optimizer
+from pfavatar.nerf.field import make_optimizer, skip_if
 from pfavatar.nerf.occupancy import OccupancyGrid
 from pfavatar.nerf.render import background_color, render
 
@@ -50,6 +53,7 @@ class TrainConfig:
     lr: Schedulable[Positive] = 0.01  # Adam learning rate of hash grid and MLPs (schedulable)
     resolution: Schedulable[Annotated[float, Ge(8)]] = ScheduleConfig("step", ((0.0, 64.0), (0.25, 128.0), (0.5, 256.0), (0.75, 512.0)))  # NeRF render side in pixels (schedulable; multi-resolution)
     unet_resolution: Annotated[int, Ge(8)] = 512  # renders are upsampled to this side for the VAE/UNet
+    upsample: Literal["image", "latents"] = "image"  # image: the render is upsampled before the VAE encodes it; latents: the VAE encodes the render at its own side (cheaper) and its latents are upsampled
     checkpoint_every: NonNegativeInt = 500  # steps between resumable checkpoints (0 = none; a finished run keeps none)
     validate_every: NonNegativeInt = 500  # steps between validation renders (0 = never)
     validation_size: Annotated[int, Ge(8)] = 128  # side of validation renders
@@ -99,9 +103,9 @@ def load_guidance(cfg: BoothAvatarConfig, backend: dict, controlbooth: str | Pat
                               pose_conditioning=cfg.sds.skeleton)
 
 
-def init_field(nerf_cfg: NerfConfig, body) -> AvatarField:
-    """The body-only initialisation: the field's mesh prior from the canonical body."""
-    field = AvatarField(nerf_cfg.field)
+def init_field(nerf_cfg: NerfConfig, body, device: torch.device | str = "cpu") -> AvatarField:
+    """The body-only initialisation: the field's mesh prior from the canonical body, on `device`."""
+    field = AvatarField(nerf_cfg.field).to(device)
     field.init_from_mesh(body.vertices.numpy(), body.faces.numpy())
     return field
 
@@ -111,18 +115,22 @@ class BoothAvatar:
 
     def __init__(self, cfg: BoothAvatarConfig, nerf_cfg: NerfConfig, body, guidance=None, album: AlbumTerm | None = None,
                  class_word: str = "person", token: str = "sks",
-                 start: tuple[AvatarField, OccupancyGrid] | None = None):
+                 start: tuple[AvatarField, OccupancyGrid] | None = None, device: torch.device | str | None = None):
         """`start`: a trained field and its occupancy grid to continue distilling from (default:
-        the body-only initialisation)."""
+        the body-only initialisation). `device`: where the field and every loss term live (default:
+        the guidance's device, else the CPU)."""
         self.cfg, self.nerf_cfg, self.body, self.guidance, self.album = cfg, nerf_cfg, body, guidance, album
         self.class_word, self.token = class_word, token
+        self.device = torch.device(device if device is not None else guidance.device if guidance is not None else "cpu")
         torch.manual_seed(cfg.train.seed)
         if start is None:
-            self.field = init_field(nerf_cfg, body)
-            self.occupancy = OccupancyGrid(nerf_cfg.occupancy, field=self.field)
+            self.field = init_field(nerf_cfg, body, self.device)
+            self.occupancy = OccupancyGrid(nerf_cfg.occupancy, field=self.field).to(self.device)
             self.occupancy.update(self.field, step=0)
         else:
-            self.field, self.occupancy = start
+            self.field, self.occupancy = (m.to(self.device) for m in start)
+        if album is not None:
+            album.device = self.device
         self.sds_field = self.field  # what SDS renders (a region edit renders the field only inside its region)
         self.optimizer = make_optimizer(self.field, 1.0, 1.0)  # rates set per step from the schedule
         self.gen = torch.Generator().manual_seed(cfg.train.seed)
@@ -130,8 +138,9 @@ class BoothAvatar:
         self.geo = None
         if cfg.geo.enabled:
             parts = [tuple(t.numpy() for t in body.part_mesh(p)) for p in cfg.geo.parts]
-            self.geo = GeoSampler(parts, (body.vertices.numpy(), body.faces.numpy()), cfg.geo, cfg.train.seed)
+            self.geo = GeoSampler(parts, (body.vertices.numpy(), body.faces.numpy()), cfg.geo, cfg.train.seed, self.device)
         self.history: list[dict] = []
+        self._pending: list[dict] = []  # rows whose values are still on the device
         self.skipped = 0
         self.step = 0
         self._prompt_cache: dict[str, torch.Tensor] = {}
@@ -172,24 +181,26 @@ class BoothAvatar:
         out = render(self.sds_field, self.occupancy, cam, bg_color=bg, cfg=self.nerf_cfg.render, generator=self.gen)
         img = out["rgb"].permute(2, 0, 1)[None]
         size = cfg.train.unet_resolution
-        if res != size:
+        if res != size and cfg.train.upsample == "image":
             img = torch.nn.functional.interpolate(img, size=(size, size), mode="bilinear", align_corners=False)
         predictor = self.predictor(sample, size, bg)
         x = self.guidance.encode_images(img)
+        side = size // self.guidance.latent_scale
+        if x.shape[-1] != side:
+            x = torch.nn.functional.interpolate(x, size=(side, side), mode="bilinear", align_corners=False)
         abar, T = self.guidance.alphas_cumprod, self.guidance.num_train_timesteps
         lo, hi = timestep_range(cfg.sds, step, total, T)
         t = torch.randint(lo, hi + 1, (1,), generator=self.gen)
         r = sds_loss(x, predictor, abar, t, value_at(cfg.sds.guidance_scale, step, total), cfg.sds.weighting,
                      cfg.sds.grad_clip, cfg.sds.grad_clip_value, generator=self.gen)
-        self.skipped += int(r.skipped)
-        return r.loss, {"sds": float(r.loss.detach()), "sds_grad": r.grad_norm, "t": int(t), "res": res,
+        return r.loss, {"sds": r.loss.detach(), "sds_grad": r.grad_norm, "sds_skipped": r.skipped, "t": int(t), "res": res,
                         "view": sample.view, "part": sample.part}
 
     # ---- the loop ----
     def losses(self, step: int, total: int) -> tuple[torch.Tensor, dict]:
         """This step's weighted total loss and its log row (one value per term)."""
         cfg = self.cfg
-        loss = torch.zeros(())
+        loss = torch.zeros((), device=self.device)
         row: dict = {"step": step}
         w_sds = value_at(cfg.weights.sds, step, total)
         if w_sds > 0 and self.guidance is not None:
@@ -201,7 +212,7 @@ class BoothAvatar:
             on, off = self.geo.batch(self.gen)
             l_geo = geo_loss(self.field.density(on), self.field.density(off), cfg.geo)
             loss = loss + w_geo * l_geo
-            row["geo"] = float(l_geo.detach())
+            row["geo"] = l_geo.detach()
         w_album = value_at(cfg.weights.album, step, total)
         if self.album is not None and len(self.album) and w_album > 0:
             terms = self.album.loss(self.field, self.gen)
@@ -209,10 +220,11 @@ class BoothAvatar:
                                      + cfg.album.opacity_weight * terms["opacity"]
                                      + cfg.album.surface_weight * terms.get("surface", 0.0)
                                      + cfg.album.prior_weight * terms.get("prior", 0.0))
-            row.update({k: float(v.detach()) for k, v in terms.items()})
+            row.update({k: v.detach() for k, v in terms.items()})
         return loss, row
 
     def train_step(self, step: int, total: int) -> dict:
+        """One optimizer step; the returned row's values may still be device tensors (`flush`)."""
         lr = value_at(self.cfg.train.lr, step, total)
         for group in self.optimizer.param_groups:
             group["lr"] = lr
@@ -223,14 +235,29 @@ class BoothAvatar:
         self.optimizer.zero_grad(set_to_none=True)
         if loss.requires_grad:
             loss.backward()
-            if all(p.grad is None or torch.isfinite(p.grad).all() for p in self.field.parameters()):
-                self.optimizer.step()
-            else:
-                self.skipped += 1
-        row["loss"] = float(loss.detach())
+            grads = [p.grad for p in self.field.parameters() if p.grad is not None]
+            nonfinite = ~torch.stack([torch.isfinite(g).all() for g in grads]).all()
+            skip_if(self.optimizer, nonfinite)  # a non-finite gradient skips the step, decided on the device
+            self.optimizer.step()
+            row["_nonfinite"] = nonfinite
+        row["loss"] = loss.detach()
         return row
 
+    def flush(self) -> None:
+        """Turn the pending rows' device values into numbers (one host sync) and append them to the
+        history; count the skipped steps and SDS terms."""
+        rows, self._pending = self._pending, []
+        keys = [(i, k) for i, r in enumerate(rows) for k, v in r.items() if torch.is_tensor(v) and v.device.type != "cpu"]
+        values = torch.stack([rows[i][k].float().reshape(()) for i, k in keys]).tolist() if keys else []
+        for (i, k), v in zip(keys, values):
+            rows[i][k] = v
+        for r in rows:
+            r = {k: float(v) if torch.is_tensor(v) else v for k, v in r.items()}
+            self.skipped += int(r.pop("_nonfinite", 0) > 0) + int(r.pop("sds_skipped", 0) > 0)
+            self.history.append(r)
+
     def _save(self, folder: Path, fingerprint: str) -> None:
+        self.flush()
         save_state(folder, self.step, {"field": self.field, "occupancy": self.occupancy}, self.optimizer,
                    {"gen": self.gen}, {"history": self.history, "skipped": self.skipped, "fingerprint": fingerprint})
 
@@ -250,19 +277,20 @@ class BoothAvatar:
         t0 = time.time()
         bar = tqdm(total=cfg.steps, initial=self.step, desc=type(self).__name__.lower(), mininterval=2.0)
         while self.step < cfg.steps:
-            row = self.train_step(self.step, cfg.steps)
-            self.history.append(row)
+            self._pending.append(self.train_step(self.step, cfg.steps))
             self.step += 1
             bar.update(1)
             if self.step % cfg.log_every == 0 or self.step == cfg.steps:
+                self.flush()
                 log.info("step %d/%d %s", self.step, cfg.steps,
-                         " ".join(f"{k} {v:.4g}" for k, v in row.items() if isinstance(v, float)))
+                         " ".join(f"{k} {v:.4g}" for k, v in self.history[-1].items() if isinstance(v, float)))
             if validate is not None and cfg.validate_every and self.step % cfg.validate_every == 0:
                 validate(self.step)
             if cfg.checkpoint_every and self.step % cfg.checkpoint_every == 0 and self.step < cfg.steps:
                 self._save(state, fingerprint)  # never at the end: a finished run leaves nothing to resume
             if stop_after is not None and self.step >= stop_after:
                 break
+        self.flush()
         bar.close()
         log.info("trained %d steps in %.1f s (%d non-finite steps skipped)", self.step, time.time() - t0, self.skipped)
         return self.history
@@ -273,7 +301,8 @@ def render_cameras(field, occupancy, cameras: list[Camera], nerf_cfg: NerfConfig
     """Straight (not premultiplied) RGB, alpha and depth (of the visible surface, along the ray) per camera, as numpy."""
     views = []
     for cam in cameras:
-        out = render(field, occupancy, cam, bg_color=torch.zeros(3), cfg=nerf_cfg.render)
+        out = {k: v.cpu() for k, v in render(field, occupancy, cam, bg_color=torch.zeros(3), cfg=nerf_cfg.render).items()
+               if torch.is_tensor(v) and v.ndim > 0}
         a = out["opacity"].clamp(0, 1)
         rgb = (out["rgb"] / a[..., None].clamp(min=1e-4)).clamp(0, 1)
         views.append({"rgb": rgb.numpy(), "alpha": a.numpy(), "depth": (out["depth"] / a.clamp(min=1e-4)).numpy(),

@@ -173,7 +173,7 @@ def preservation_points(body, field: AvatarField, region: OccupancyGrid, cfg: Pr
     mesh = trimesh.Trimesh(body.vertices.numpy().astype(np.float64), body.faces.numpy(), process=False)
     surface, _ = trimesh.sample.sample_surface(mesh, 2 * (cfg.num_points - n_uniform), seed=cfg.seed)
     near = surface + rng.normal(0.0, cfg.surface_jitter, surface.shape)
-    lo, hi = field.bbox_min.numpy(), field.bbox_max.numpy()
+    lo, hi = (np.asarray(b) for b in field.host_bbox)
     uniform = lo + rng.random((2 * n_uniform, 3)) * (hi - lo)
     picked = []
     for pts, n in ((near, cfg.num_points - n_uniform), (uniform, n_uniform)):
@@ -193,15 +193,18 @@ class TryOn(BoothAvatar):
     """BoothAvatar's loop on a copy of a finished avatar, restricted to one region, plus the preservation term."""
 
     def __init__(self, cfg: TryOnConfig, edit: EditConfig, booth: BoothAvatarConfig, nerf_cfg: NerfConfig, body,
-                 start: tuple[AvatarField, OccupancyGrid], guidance=None, class_word: str = "person", token: str = "sks"):
+                 start: tuple[AvatarField, OccupancyGrid], guidance=None, class_word: str = "person", token: str = "sks",
+                 device: torch.device | str | None = None):
         field_, occupancy = start
         self.original = copy.deepcopy(field_).requires_grad_(False)
         super().__init__(edit_run_config(booth, cfg, edit), nerf_cfg, body, guidance=guidance, class_word=class_word,
-                         token=token, start=(field_, occupancy))
+                         token=token, start=(field_, occupancy), device=device)
         self.tryon, self.edit = cfg, edit
-        self.region = region_grid(body, edit.region, field_, cfg.region)
+        self.original.to(self.device)
+        region = region_grid(body, edit.region, field_, cfg.region)  # built on the host, then moved
+        self.preserve_points = preservation_points(body, field_, region, cfg.preserve).to(self.device)
+        self.region = region.to(self.device)
         self.sds_field = RegionEditField(self.field, self.original, self.region)
-        self.preserve_points = preservation_points(body, field_, self.region, cfg.preserve)
 
     def losses(self, step: int, total: int) -> tuple[torch.Tensor, dict]:
         loss, row = super().losses(step, total)
@@ -211,7 +214,7 @@ class TryOn(BoothAvatar):
                                 generator=self.gen)
             term = preservation_loss(self.field, self.original, self.preserve_points[idx])
             loss = loss + w * term
-            row["preserve"] = float(term.detach())
+            row["preserve"] = term.detach()
         return loss, row
 
 
@@ -220,7 +223,7 @@ def region_projection(view: dict, camera, region: OccupancyGrid) -> np.ndarray:
     depth along the ray) lies in the region."""
     origins, dirs = camera.rays()
     points = origins + dirs * torch.from_numpy(view["depth"])[..., None]
-    return (region.occupied_at(points) & torch.from_numpy(view["alpha"] > 0.5)).numpy()
+    return (region.occupied_at(points.to(region.bbox_min.device)).cpu() & torch.from_numpy(view["alpha"] > 0.5)).numpy()
 
 
 def region_change(original: list[np.ndarray], edited: list[np.ndarray], masks: list[np.ndarray]) -> dict:

@@ -21,6 +21,7 @@ from typing import Iterator, Literal
 
 import torch
 
+from pfavatar.device import check_spec, resolve_device
 from pfavatar.diffusion import builtin
 from pfavatar.errors import ConfigError, PfavatarError
 
@@ -37,13 +38,12 @@ class DiffusionConfig:
     controlnet: str = "lllyasviel/control_v11p_sd15_openpose"  # hub id, local diffusers folder, "tiny" or "random-sd15"
     revision: str = ""  # hub revision of both models ("" = default branch)
     variant: str = ""  # weight file variant, e.g. "fp16" ("" = the full-precision files)
-    device: str = "auto"  # "auto" (cuda when available, else cpu), "cpu", "cuda" or "cuda:N"
+    device: str = "auto"  # the device of every torch stage: "auto" (cuda when available, else cpu), "cpu", "cuda" or "cuda:N"
     mixed_precision: Literal["auto", "no", "bf16", "fp16"] = "auto"  # "auto": bf16 on CUDA, fp32 on CPU
     tiny_cache: str = "cache/diffusion"  # where the built-in random backends are built, relative to results/
 
     def __post_init__(self):
-        if not re.fullmatch(r"auto|cpu|cuda(:\d+)?", self.device):
-            raise ValueError(f"device: {self.device!r} is not auto, cpu, cuda or cuda:N")
+        check_spec(self.device)
 
 
 @dataclass
@@ -60,11 +60,7 @@ class Components:
 
 
 def device_of(cfg: DiffusionConfig) -> torch.device:
-    if cfg.device == "auto":
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    if cfg.device.startswith("cuda") and not torch.cuda.is_available():
-        raise ConfigError(f"diffusion.device: {cfg.device!r} requested but CUDA is not available")
-    return torch.device(cfg.device)
+    return resolve_device(cfg.device)
 
 
 def autocast_dtype(cfg: DiffusionConfig, device: torch.device) -> torch.dtype | None:

@@ -59,7 +59,8 @@ def main(argv=None):
         common.log.info("album term: %d of %d photos usable, %d person pixels, %.1f MB", len(album.entries),
                         len(album.report), len(album), album.nbytes() / 1e6)
     guidance = load_guidance(cfg, json.loads(args.backend), args.controlbooth)
-    trainer = BoothAvatar(cfg, nerf_cfg, body, guidance=guidance, album=album, class_word=meta["class_word"], token=meta["token"])
+    trainer = BoothAvatar(cfg, nerf_cfg, body, guidance=guidance, album=album, class_word=meta["class_word"], token=meta["token"],
+                          device=common.backend_device(args.backend))
     val_dir = Path(args.work) / "validation"
     cams = validation_cameras(body, cfg.train.validation_size)
 

@@ -34,6 +34,26 @@ def parser(description: str, threads: int | None = None) -> argparse.ArgumentPar
     return p
 
 
+def add_device(p: argparse.ArgumentParser) -> None:
+    """--device: the torch device of a stage that loads no diffusion model (the workflow passes
+    `diffusion.device`, the one device setting of every torch stage)."""
+    p.add_argument("--device", default="auto", help="auto (cuda when available) | cpu | cuda | cuda:N")
+
+
+def device(spec: str):
+    """The torch device of a `--device` value."""
+    from pfavatar.device import resolve_device
+
+    return resolve_device(spec)
+
+
+def backend_device(backend_json: str):
+    """The torch device of a stage given the resolved `diffusion` config (its `device`)."""
+    from pfavatar.diffusion.backends import DiffusionConfig, device_of
+
+    return device_of(from_dict(DiffusionConfig, json.loads(backend_json), prefix="diffusion"))
+
+
 def start(args: argparse.Namespace) -> None:
     """Log to the rule's log file; pin torch's CPU threads when asked (the rules pass their
     `threads:`: on a loaded 2-core machine two torch threads ran 10-20x slower than one)."""

@@ -36,6 +36,7 @@ def main(argv=None):
     p.add_argument("--album", required=True, help="the album folder (a synthetic album has ../gt/views)")
     p.add_argument("--data-root", default=".", help="folder the samples.json paths are relative to (results/)")
     p.add_argument("--out", required=True)
+    common.add_device(p)
     args = p.parse_args(argv)
     common.start(args)
     started = time.time()
@@ -47,7 +48,7 @@ def main(argv=None):
     for yaw in GT_YAWS:
         over_white, alpha = read_image(views / f"rgb_{yaw:03d}.png"), read_image(views / f"mask_{yaw:03d}.png", "gray")
         renders.append((over_white - (1 - alpha[..., None]), alpha))  # back to premultiplied
-    networks = load_networks(cfg)
+    networks = load_networks(cfg, device=common.device(args.device))
     meta = json.loads(Path(args.samples).read_text())
     items = [{"image": read_image(views / f"rgb_{yaw:03d}.png"),
               "keypoints": project_keypoints(body, Camera.from_json(cams[f"{yaw:03d}"])).body,

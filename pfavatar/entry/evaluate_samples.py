@@ -52,7 +52,7 @@ def main(argv=None):
     maps = np.stack([m for _, m, _ in views])
     pers, base = novel_pose_samples(backend, Path(args.controlbooth), cb, prompts, maps, cfg.sample_seed)
     album = album_items(Path(args.samples), Path(args.data_root))
-    networks = load_networks(cfg, families=("clip", "dino"))
+    networks = load_networks(cfg, families=("clip", "dino"), device=common.backend_device(args.backend))
     evaluation = {"unavailable": networks.unavailable, "pose_conditioning": cb.pose_conditioning,
                   "backend": backend.base_model, "prompts": prompts}
     with atomic_dir(args.out) as tmp:

@@ -39,6 +39,7 @@ def main(argv=None):
     p.add_argument("--controlbooth", default="", help="controlbooth/<subject> (its samples.png goes in the summary)")
     p.add_argument("--album", required=True, help="the album folder (a synthetic album has ../gt/views)")
     p.add_argument("--out", required=True)
+    common.add_device(p)
     args = p.parse_args(argv)
     common.start(args)
     cfg = common.parse_params(RenderOutputsConfig, args.params, "render")
@@ -46,7 +47,8 @@ def main(argv=None):
     started = time.time()
     src = Path(args.avatar)
     body_cfg = from_dict(BodyConfig, json.loads(args.body), prefix="body")
-    field, occupancy, body = load_avatar(src, body_cfg)
+    device = common.device(args.device)
+    field, occupancy, body = load_avatar(src, body_cfg, device)
     gt_folder = gt_views_folder(Path(args.album)) if cfg.evaluate else None
     cams = protocol_cameras(body, cfg.view_size, gt_folder)
     evaluation = None
@@ -59,8 +61,8 @@ def main(argv=None):
             evaluation = {"avatar": evaluate_views([(v["rgb"], v["alpha"]) for v in views], gts)}
             if cfg.evaluate_body_init:  # the untextured starting bodies: the fitted one and the configured one
                 for key, b in (("body_init", body), ("configured_body_init", build_body(body_cfg))):
-                    init = init_field(nerf_cfg, b)
-                    init_occ = OccupancyGrid(occupancy.cfg, field=init)
+                    init = init_field(nerf_cfg, b, device)
+                    init_occ = OccupancyGrid(occupancy.cfg, field=init).to(device)
                     init_occ.update(init)
                     with torch.no_grad():
                         iv = render_cameras(init, init_occ, cams, nerf_cfg)

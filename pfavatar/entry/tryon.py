@@ -56,11 +56,12 @@ def main(argv=None):
     render_cfg = from_dict(RenderOutputsConfig, json.loads(args.render), prefix="render")
     body_cfg = from_dict(BodyConfig, json.loads(args.body), prefix="body")
     src = Path(args.avatar)
-    field, occupancy, body = load_avatar(src, body_cfg)
+    device = common.backend_device(args.backend)
+    field, occupancy, body = load_avatar(src, body_cfg, device)
     meta = json.loads((Path(args.prep) / "samples.json").read_text())
     guidance = load_guidance(edit_run_config(booth, cfg, edit), json.loads(args.backend), args.controlbooth)
     trainer = TryOn(cfg, edit, booth, nerf_cfg, body, start=(field, occupancy), guidance=guidance,
-                    class_word=meta["class_word"], token=meta["token"])
+                    class_word=meta["class_word"], token=meta["token"], device=device)
     cams = protocol_cameras(body, render_cfg.view_size, gt_views_folder(Path(args.album)) if render_cfg.evaluate else None)
     original = render_cameras(field, occupancy, cams, nerf_cfg)
     before = [v["composite"] for v in original]

@@ -31,7 +31,6 @@ class EvaluateConfig:
     clip_path: str = ""  # CLIP ViT-B/32 (transformers folder or hub id); "" = CLIP-I/CLIP-T unavailable
     dino_path: str = ""  # DINO ViT-S/16 (transformers ViT folder or hub id); "" = DINO unavailable
     lpips_path: str = ""  # folder with VGG-16 weights (vgg16*.safetensors / torchvision vgg16-*.pth); "" = LPIPS unavailable
-    device: str = "auto"  # auto (cuda when available) | cpu | cuda | cuda:N
     samples_per_view: Count = 2  # stage-1 samples per novel-pose view of controlbooth.sample_views (own seeds)
     sample_seed: NonNegativeInt = 1000  # first seed of the stage-1 samples (not the sample grid's)
     prompt: str = "a photo of a {class_word}, {view}, full body"  # CLIP-T text of a full-body image
@@ -47,12 +46,6 @@ NEEDS = {
     "dino": ("evaluate.dino_path", "a DINO ViT-S/16 folder (facebook/dino-vits16)"),
     "lpips": ("evaluate.lpips_path", "a folder with VGG-16 weights (vgg16*.safetensors or torchvision's vgg16-*.pth)"),
 }
-
-
-def device_of(cfg: EvaluateConfig) -> torch.device:
-    if cfg.device == "auto":
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    return torch.device(cfg.device)
 
 
 def _source(value: str, root: Path | None) -> tuple[str, bool] | None:
@@ -99,10 +92,10 @@ def _load_lpips(src: str, local: bool, device: torch.device):
     return load_lpips(Path(src)).to(device)
 
 
-def load_networks(cfg: EvaluateConfig, root: Path | None = None, families: tuple[str, ...] = ("clip", "dino", "lpips")) -> Networks:
-    """Every network whose config key is set and loads; the others go to `unavailable` with the
-    reason and the key to set."""
-    device = device_of(cfg)
+def load_networks(cfg: EvaluateConfig, root: Path | None = None, families: tuple[str, ...] = ("clip", "dino", "lpips"),
+                  device: torch.device | str = "cpu") -> Networks:
+    """Every network whose config key is set and loads (on `device`); the others go to
+    `unavailable` with the reason and the key to set."""
     out = Networks(unavailable={})
     loaders = {"clip": (cfg.clip_path, _load_clip), "dino": (cfg.dino_path, _load_dino), "lpips": (cfg.lpips_path, _load_lpips)}
     for family in families:

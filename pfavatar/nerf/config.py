@@ -52,6 +52,7 @@ class FieldConfig:
     hidden_dim: Count = 64  # width of the density and colour MLPs
     geo_feature_dim: Count = 15  # features passed from the density MLP to the colour MLP
     density_activation: Literal["trunc_exp", "softplus"] = "trunc_exp"  # raw + prior bias -> density
+    precision: Literal["fp32", "bf16", "fp16"] = "fp32"  # the MLPs' compute (autocast); weights, optimizer state and densities stay fp32 (fp16: CUDA only)
     mesh_prior: MeshPriorConfig = _default(default_factory=MeshPriorConfig)
 
 

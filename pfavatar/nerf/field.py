@@ -9,6 +9,7 @@ dependence mostly lets the field cheat. Points outside the field's bounding box 
 
 from __future__ import annotations
 
+import contextlib
 import math
 
 import numpy as np
@@ -109,6 +110,12 @@ class AvatarField(nn.Module):
         self.register_buffer("bbox_min", torch.tensor(bbox[0], dtype=torch.float32))
         self.register_buffer("bbox_max", torch.tensor(bbox[1], dtype=torch.float32))
         self.register_buffer("log_bias", torch.zeros(2, 2, 2))  # prior grid; constant 0 until init_from_mesh
+        self._host_box(bbox[0], bbox[1])
+
+    def _host_box(self, lo, hi) -> None:
+        """Keep the box on the host as well: the renderer sizes its sample arrays from it without
+        reading the device."""
+        self.host_bbox = (tuple(float(v) for v in lo), tuple(float(v) for v in hi))
 
     # ---- geometry of the box ----
     def normalize(self, x: torch.Tensor) -> torch.Tensor:
@@ -125,8 +132,19 @@ class AvatarField(nn.Module):
         return sample_grid(self.log_bias, u)
 
     # ---- queries ----
+    def _compute(self, x: torch.Tensor):
+        """The MLPs' autocast context: low-precision matmuls over fp32 master weights when `precision` asks."""
+        if self.cfg.precision == "fp32":
+            return contextlib.nullcontext()
+        return torch.autocast(x.device.type, dtype=torch.bfloat16 if self.cfg.precision == "bf16" else torch.float16)
+
+    def _hidden(self, x: torch.Tensor) -> torch.Tensor:
+        with self._compute(x):
+            h = self.density_net(self.encoding(self.normalize(x).clamp(0.0, 1.0)))
+        return h if self.cfg.precision == "fp32" else h.float()
+
     def _raw(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        h = self.density_net(self.encoding(self.normalize(x).clamp(0.0, 1.0)))
+        h = self._hidden(x)
         raw = h[:, 0] + self.prior(x).to(h.dtype)
         if self.cfg.density_activation == "trunc_exp":
             sigma = trunc_exp(raw)
@@ -136,7 +154,7 @@ class AvatarField(nn.Module):
 
     def density_residual(self, x: torch.Tensor) -> torch.Tensor:
         """The learned part of the (pre-activation) density at x (N,): 0 = exactly the mesh prior."""
-        return self.density_net(self.encoding(self.normalize(x).clamp(0.0, 1.0)))[:, 0]
+        return self._hidden(x)[:, 0]
 
     def density(self, x: torch.Tensor) -> torch.Tensor:
         """Volume density (1/m) at world points x (N, 3) -> (N,)."""
@@ -145,7 +163,9 @@ class AvatarField(nn.Module):
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """World points (N, 3) -> density (N,) and RGB in [0, 1] (N, 3)."""
         sigma, geo = self._raw(x)
-        return sigma, torch.sigmoid(self.color_net(geo))
+        with self._compute(x):
+            rgb = self.color_net(geo)
+        return sigma, torch.sigmoid(rgb if self.cfg.precision == "fp32" else rgb.float())
 
     def normals(self, x: torch.Tensor, create_graph: bool = False) -> torch.Tensor:
         """Unit outward normals -grad(density)/|grad| at x (N, 3); differentiable if create_graph."""
@@ -168,9 +188,11 @@ class AvatarField(nn.Module):
         if v.ndim != 2 or v.shape[1] != 3 or len(v) < 4:
             raise ValueError(f"init_from_mesh: vertices must be (N>=4, 3), got {v.shape}")
         if fit_bbox:
-            self.bbox_min.copy_(torch.tensor(v.min(0) - pc.padding, dtype=torch.float32))
-            self.bbox_max.copy_(torch.tensor(v.max(0) + pc.padding, dtype=torch.float32))
-        lo, hi = self.bbox_min.double().numpy(), self.bbox_max.double().numpy()
+            lo32, hi32 = (v.min(0) - pc.padding).astype(np.float32), (v.max(0) + pc.padding).astype(np.float32)
+            self.bbox_min.copy_(torch.from_numpy(lo32))
+            self.bbox_max.copy_(torch.from_numpy(hi32))
+            self._host_box(lo32, hi32)
+        lo, hi = (np.asarray(b, dtype=np.float64) for b in self.host_bbox)
         shape = grid_shape(lo, hi, pc.grid_resolution)
         axes = [np.linspace(lo[d], hi[d], shape[d]) for d in range(3)]
         pts = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
@@ -186,10 +208,13 @@ class AvatarField(nn.Module):
 
     def _load_from_state_dict(self, state_dict, prefix, *args, **kwargs):
         # the prior grid's shape depends on the mesh: adopt the checkpoint's shape before loading
+        # (on the field's device: a checkpoint read on the CPU must not move the prior there)
         key = prefix + "log_bias"
         if key in state_dict:
-            self.log_bias = torch.empty_like(state_dict[key])
+            self.log_bias = torch.empty_like(state_dict[key], device=self.bbox_min.device)
         super()._load_from_state_dict(state_dict, prefix, *args, **kwargs)
+        if prefix + "bbox_min" in state_dict and prefix + "bbox_max" in state_dict:
+            self._host_box(state_dict[prefix + "bbox_min"].tolist(), state_dict[prefix + "bbox_max"].tolist())
 
 
 def make_optimizer(field, lr_grid: float = 1e-2, lr_mlp: float = 1e-2) -> torch.optim.Optimizer:
@@ -197,4 +222,11 @@ def make_optimizer(field, lr_grid: float = 1e-2, lr_mlp: float = 1e-2) -> torch.
     grid = list(field.encoding.parameters())
     ids = {id(p) for p in grid}
     mlp = [p for p in field.parameters() if id(p) not in ids]
-    return torch.optim.Adam([{"params": grid, "lr": lr_grid}, {"params": mlp, "lr": lr_mlp}], betas=(0.9, 0.99), eps=1e-15)
+    return torch.optim.Adam([{"params": grid, "lr": lr_grid}, {"params": mlp, "lr": lr_mlp}], betas=(0.9, 0.99), eps=1e-15,
+                            fused=True)  # one kernel per step; skips a step on the device when told (`skip_if`)
+
+
+def skip_if(optimizer: torch.optim.Optimizer, skip: torch.Tensor) -> None:
+    """Make the next `optimizer.step()` a no-op where the 0-dim bool `skip` is true, decided on
+    the device (the fused Adam's `found_inf`, as AMP's grad scaler uses it): no host sync."""
+    optimizer.found_inf = skip.float()

@@ -23,7 +23,7 @@ class OccupancyGrid(nn.Module):
         if bbox is None:
             if field is None:
                 raise ValueError("OccupancyGrid needs a bbox or a field")
-            bbox = (field.bbox_min.tolist(), field.bbox_max.tolist())
+            bbox = getattr(field, "host_bbox", None) or (field.bbox_min.tolist(), field.bbox_max.tolist())
         self.register_buffer("bbox_min", torch.tensor(bbox[0], dtype=torch.float32))
         self.register_buffer("bbox_max", torch.tensor(bbox[1], dtype=torch.float32))
         shape = grid_shape(bbox[0], bbox[1], cfg.resolution)
@@ -58,10 +58,10 @@ class OccupancyGrid(nn.Module):
         a random quarter afterwards), decay the EMA, and rebuild the occupied mask."""
         device = self.bbox_min.device
         n = self.density_ema.numel()
-        cells = torch.arange(n, device=device)
-        if step >= self.cfg.warmup_steps:
-            keep = (torch.rand(n, generator=generator) < 0.25).to(device)  # CPU generator: same draws everywhere
-            cells = cells[keep]
+        cells = torch.arange(n)
+        if step >= self.cfg.warmup_steps:  # drawn and selected on the host (CPU generator: same draws everywhere)
+            cells = cells[torch.rand(n, generator=generator) < 0.25]
+        cells = cells.to(device)
         sx, sy, sz = self.shape
         ijk = torch.stack([cells // (sy * sz), (cells // sz) % sy, cells % sz], dim=-1).float()
         jitter = torch.rand(ijk.shape, generator=generator).to(device)
@@ -83,7 +83,7 @@ class OccupancyGrid(nn.Module):
 
     def _rebuild(self) -> None:
         ema = self.density_ema
-        occ = ema > min(self.cfg.threshold, float(ema.mean()))
+        occ = ema > ema.mean().clamp(max=self.cfg.threshold)  # on the device: no host sync
         d = self.cfg.dilation
         if d > 0:
             occ = nn.functional.max_pool3d(occ[None, None].float(), 2 * d + 1, stride=1, padding=d)[0, 0] > 0

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import torch
 
 from pfavatar.nerf.config import RenderConfig
@@ -52,19 +53,24 @@ def _march(field, pts, valid, dt, cfg: RenderConfig, with_color: bool):
 
     Returns the kept mask (R, S) and, when `with_color`, the kept samples' (ray, step, sigma, rgb)
     from the same evaluation (inference needs no second pass). Also the number of evaluations.
+    On the CPU rays are marched in blocks of `march_block` samples (rays that stopped are not
+    evaluated further); on an accelerator in one block, since each block costs a host sync
+    (the kept samples are the same either way).
     """
     R, S = valid.shape
+    block = cfg.march_block if pts.device.type == "cpu" else S
     keep = torch.zeros_like(valid)
     tau = torch.zeros(R, device=pts.device)
     active = torch.ones(R, dtype=torch.bool, device=pts.device)
     tau_max = -math.log(cfg.early_stop_transmittance)
     found, evaluated = [], 0
     with torch.no_grad():
-        for s0 in range(0, S, cfg.march_block):
-            blk = valid[:, s0 : s0 + cfg.march_block] & active[:, None]
+        for s0 in range(0, S, block):
+            last = s0 + block >= S
+            blk = valid[:, s0 : s0 + block] & active[:, None]
             r, c = blk.nonzero(as_tuple=True)
             if r.numel() == 0:
-                if not bool(valid[:, s0 + cfg.march_block :].any()):
+                if last or not bool(valid[:, s0 + block :].any()):
                     break
                 continue
             x = pts[r, s0 + c]
@@ -76,13 +82,13 @@ def _march(field, pts, valid, dt, cfg: RenderConfig, with_color: bool):
             od = torch.zeros(blk.shape, device=pts.device, dtype=sig.dtype).index_put((r, c), sig * dt)
             before = tau[:, None] + od.cumsum(dim=1) - od  # optical depth in front of each sample
             kb = blk & (before < tau_max)
-            keep[:, s0 : s0 + cfg.march_block] = kb
+            keep[:, s0 : s0 + block] = kb
             if with_color:
                 sel = kb[r, c]
                 found.append((r[sel], (s0 + c)[sel], sig[sel], rgb[sel]))
             tau = tau + od.sum(dim=1)
             active = active & (tau < tau_max)
-            if not bool(active.any()):
+            if not last and not bool(active.any()):
                 break
     return keep, found, evaluated
 
@@ -103,34 +109,25 @@ def _composite(r, s, sigma, rgb, t, dt, n_rays, n_steps, normals=None):
     return out
 
 
-def _render_chunk(field, occupancy, o, d, cfg: RenderConfig, generator, normals: bool, stats: dict):
+def _render_chunk(field, occupancy, o, d, cfg: RenderConfig, generator, normals: bool, stats: dict, steps: int | None):
     R = o.shape[0]
     dev = o.device
-    out = {
-        "rgb": torch.zeros(R, 3, device=dev),
-        "opacity": torch.zeros(R, device=dev),
-        "depth": torch.zeros(R, device=dev),
-    }
-    if normals:
-        out["normal"] = torch.zeros(R, 3, device=dev)
     t0, t1, hit = ray_aabb(o, d, field.bbox_min.to(dev), field.bbox_max.to(dev))
-    rays = hit.nonzero(as_tuple=True)[0]
-    if rays.numel() == 0:
-        return out
     dt = cfg.step_size
-    o, d, t0, t1 = o[rays], d[rays], t0[rays], t1[rays]
-    S = min(cfg.max_steps, int(math.ceil(float((t1 - t0).max()) / dt)))
+    if steps is None:  # sized from the rays: reads the device once
+        steps = int(math.ceil(float((t1 - t0).clamp(min=0).max()) / dt))
+    S = max(1, min(cfg.max_steps, steps))
     if generator is not None:
-        jitter = torch.rand(len(rays), generator=generator).to(dev)
+        jitter = torch.rand(R, generator=generator).to(dev)
     else:
-        jitter = torch.full((len(rays),), 0.5, device=dev)
+        jitter = torch.full((R,), 0.5, device=dev)
     t = t0[:, None] + (torch.arange(S, device=dev)[None, :] + jitter[:, None]) * dt
-    valid = t < t1[:, None]
+    valid = (t < t1[:, None]) & hit[:, None]
     pts = o[:, None, :] + t[..., None] * d[:, None, :]
-    stats["candidates"] += int(valid.sum())
+    stats["candidates"] = stats["candidates"] + valid.sum()
     if occupancy is not None:
         valid = valid & occupancy.occupied_at(pts)
-    stats["occupied"] += int(valid.sum())
+    stats["occupied"] = stats["occupied"] + valid.sum()
     train = _field_requires_grad(field)
     if cfg.early_stop_transmittance > 0:
         keep, found, n_eval = _march(field, pts, valid, dt, cfg, with_color=not train and not normals)
@@ -142,33 +139,49 @@ def _render_chunk(field, occupancy, o, d, cfg: RenderConfig, generator, normals:
     else:
         r, s = keep.nonzero(as_tuple=True)
         if r.numel() == 0:
-            return out
+            return _empty(R, dev, normals)
         sigma, rgb = field(pts[r, s])
         stats["evaluated"] += r.numel()
     stats["kept"] += r.numel()
     nrm = field.normals(pts[r, s], create_graph=train) if normals else None
-    comp = _composite(r, s, sigma, rgb, t, dt, len(rays), S, nrm)
-    for k, v in comp.items():
-        out[k] = out[k].to(v.dtype).index_put((rays,), v)
+    return _composite(r, s, sigma, rgb, t, dt, R, S, nrm)
+
+
+def _empty(R: int, dev, normals: bool) -> dict:
+    out = {"rgb": torch.zeros(R, 3, device=dev), "opacity": torch.zeros(R, device=dev), "depth": torch.zeros(R, device=dev)}
+    if normals:
+        out["normal"] = torch.zeros(R, 3, device=dev)
     return out
+
+
+def steps_through_box(origin, bbox, step_size: float) -> int:
+    """Samples per ray enough for every ray from `origin` (3,) through the box (lo, hi): a ray
+    enters no nearer than the box and leaves no farther than its farthest corner. Host arithmetic
+    only, so a camera's render needs no device read to size its arrays."""
+    o, lo, hi = (np.asarray(v, dtype=np.float64) for v in (origin, *bbox))
+    near = np.linalg.norm(np.maximum(0.0, np.maximum(lo - o, o - hi)))
+    far = np.linalg.norm(np.maximum(np.abs(lo - o), np.abs(hi - o)))
+    return int(math.ceil((far - near) / step_size)) + 1
 
 
 def render_rays(field, occupancy, origins: torch.Tensor, dirs: torch.Tensor, bg_color=None,
                 cfg: RenderConfig | None = None, generator: torch.Generator | None = None,
-                normals: bool = False) -> dict:
+                normals: bool = False, steps: int | None = None) -> dict:
     """Render rays of any leading shape (..., 3) (unit directions). Returns images of that shape:
     rgb (..., 3) over `bg_color` (3,) or (..., 3) (default black), opacity (...), depth (...)
     (distance along the ray, weighted by opacity), normal (..., 3) (world, opacity-weighted) when
     `normals`, and the float stats samples_per_ray (composited), evaluated_per_ray (field
     evaluations, including the marching pass), candidates_per_ray (dense sampling in the bbox).
+    `steps`: candidate samples per ray (capped at `max_steps`) when the caller knows a bound
+    (`steps_through_box`); by default each chunk reads it from the rays, a host sync.
     """
     cfg = cfg or RenderConfig()
     shape = origins.shape[:-1]
     o = origins.reshape(-1, 3).float()
     d = dirs.reshape(-1, 3).float()
-    stats = {"candidates": 0, "occupied": 0, "evaluated": 0, "kept": 0}
+    stats = {"candidates": 0, "occupied": 0, "evaluated": 0, "kept": 0}  # the first two stay on the device
     chunks = [
-        _render_chunk(field, occupancy, o[i : i + cfg.chunk_rays], d[i : i + cfg.chunk_rays], cfg, generator, normals, stats)
+        _render_chunk(field, occupancy, o[i : i + cfg.chunk_rays], d[i : i + cfg.chunk_rays], cfg, generator, normals, stats, steps)
         for i in range(0, o.shape[0], cfg.chunk_rays)
     ]
     out = {k: torch.cat([c[k] for c in chunks]) for k in chunks[0]}
@@ -187,8 +200,12 @@ def render_rays(field, occupancy, origins: torch.Tensor, dirs: torch.Tensor, bg_
 def render(field, occupancy, camera, bg_color=None, cfg: RenderConfig | None = None,
            generator: torch.Generator | None = None, normals: bool = False) -> dict:
     """Render a `pfavatar.body.camera.Camera` (or an (origins, dirs) pair) -> images (H, W, ...)."""
+    steps = None
     if isinstance(camera, tuple):
         origins, dirs = camera
     else:
         origins, dirs = camera.rays(device=field.bbox_min.device)
-    return render_rays(field, occupancy, origins, dirs, bg_color, cfg, generator, normals)
+        box = getattr(field, "host_bbox", None)
+        if box is not None:
+            steps = steps_through_box(camera.c2w[:3, 3].tolist(), box, (cfg or RenderConfig()).step_size)
+    return render_rays(field, occupancy, origins, dirs, bg_color, cfg, generator, normals, steps)

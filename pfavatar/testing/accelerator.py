@@ -180,6 +180,8 @@ class StandinAccelerator(TorchDispatchMode):
                 self.syncs[f"{name} to cpu"] += 1
             return
         mixed_args = args
+        if name.endswith("_like") and target_standin:  # the input only gives the shape: empty_like(cpu, device=...)
+            mixed_args = args[1:]
         if func in INDEXING:
             indices = args[1] if len(args) > 1 else kwargs.get("indices", ())
             if any(isinstance(i, StandinTensor) and i.dtype == torch.bool for i in indices or ()):

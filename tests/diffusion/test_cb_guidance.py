@@ -18,7 +18,11 @@ def test_predict_noise_cfg_and_pose(backend):
     e_c = gm.predict_noise(z, t, cond, control=ctrl)
     e_u = gm.predict_noise(z, t, uncond, control=ctrl)
     e = gm.predict_noise(z, t, cond, uncond, control=ctrl, guidance_scale=7.5)
-    assert torch.allclose(e, e_u + 7.5 * (e_c - e_u), atol=1e-5)
+    # The guided pass runs both prompts as one batch, the references one by one: their roundings
+    # differ, and the combination multiplies that by up to 1 + 2 * 7.5. Tolerate it relative to
+    # the predictions' magnitude (not the difference's, which can be near 0).
+    scale = (1 + 2 * 7.5) * torch.maximum(e_c.abs().max(), e_u.abs().max())
+    assert (e - (e_u + 7.5 * (e_c - e_u))).abs().max() <= 1e-5 * scale
     assert not torch.allclose(e_c, gm.predict_noise(z, t, cond, control=torch.zeros_like(ctrl)))  # the pose matters
     images = torch.rand(1, 3, RES, RES, generator=g, requires_grad=True)
     gm.encode_images(images).sum().backward()  # SDS backpropagates through the VAE encoder

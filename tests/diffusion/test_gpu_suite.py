@@ -17,7 +17,8 @@ def test_smoke_suite_measures_every_stage_and_prints_the_table(tmp_path, capsys)
     settings = {r["setting"] for r in rows if r["stage"] == "controlbooth"}
     assert {"lora, checkpointing off, 32 px", "full, checkpointing on, 32 px"} <= settings
     sds = [r for r in rows if r["stage"] == "boothavatar"]
-    assert [r["setting"].split(" px")[0] for r in sds[:-1]] == ["render 16", "render 32"]
+    assert [r["setting"].split(" px")[0] for r in sds[:-2]] == ["render 16", "render 32"]
+    assert sds[-2]["setting"] == "validation renders and checkpoints"
     assert math.isclose(sds[-1]["wall_s"], sum(r["wall_s"] for r in sds[:-1]))  # the schedule's stages add up
     for r in rows:
         assert r["wall_s"] is None or (math.isfinite(r["wall_s"]) and r["wall_s"] > 0), r

@@ -101,3 +101,20 @@ def test_config_yaml_documents_the_defaults():
 
     config = load_yaml(Path(__file__).resolve().parents[2] / "config" / "config.yaml")
     assert stage_config(config, "nerf") == NerfConfig()
+
+
+def test_bf16_precision_computes_low_and_keeps_fp32_weights():
+    from pfavatar.nerf.config import FieldConfig, HashGridConfig
+
+    cfg = FieldConfig(hash_grid=HashGridConfig(n_levels=4, log2_table_size=12, max_resolution=64), hidden_dim=16)
+    torch.manual_seed(0)
+    ref = AvatarField(cfg)
+    low = AvatarField(replace(cfg, precision="bf16"))
+    low.load_state_dict(ref.state_dict())
+    x = ref.bbox_min + torch.rand(512, 3, generator=torch.Generator().manual_seed(1)) * (ref.bbox_max - ref.bbox_min)
+    (s_ref, c_ref), (s, c) = ref(x), low(x)
+    assert s.dtype == c.dtype == torch.float32 and not torch.equal(c, c_ref)  # bf16 matmuls, fp32 results
+    torch.testing.assert_close(c, c_ref, rtol=0, atol=2e-2)  # colours in [0, 1]
+    torch.testing.assert_close(s, s_ref, rtol=5e-2, atol=0)  # densities: relative
+    (s.sum() + c.sum()).backward()
+    assert all(p.dtype == torch.float32 and p.grad is not None and p.grad.dtype == torch.float32 for p in low.parameters())

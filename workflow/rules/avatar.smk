@@ -71,6 +71,7 @@ rule render:
         avatar_report("avatar/{subject}"),
     params:
         cfg=stage_json("render"),
+        device=torch_device,
         nerf=stage_json("nerf"),
         body=stage_json("body"),
         digest=digests("render", "nerf", "body"),
@@ -87,4 +88,4 @@ rule render:
     shell:
         "python -m pfavatar.entry.render --params {params.cfg:q} --nerf {params.nerf:q} --body {params.body:q}"
         " --avatar {input.avatar} --prep {input.prep} --bodyfit {input.bodyfit} --controlbooth {input.controlbooth} --album {params.album:q}"
-        " --threads {threads} --out {output} --log {log}"
+        " --device {params.device} --threads {threads} --out {output} --log {log}"

@@ -19,6 +19,7 @@ rule animate:
     params:
         cfg=stage_json("animate"),
         nerf=stage_json("nerf"),
+        device=torch_device,
         body=stage_json("body"),
         digest=digests("animate", "nerf", "body"),
         spec=lambda wc, input: input.motion[0] if input.motion else "walk",
@@ -34,7 +35,7 @@ rule animate:
         gpu=1,
     shell:
         "python -m pfavatar.entry.animate --params {params.cfg:q} --nerf {params.nerf:q} --body {params.body:q}"
-        " --avatar {input.avatar} --motion {params.spec:q} --threads {threads} --out {output} --log {log}"
+        " --avatar {input.avatar} --motion {params.spec:q} --device {params.device} --threads {threads} --out {output} --log {log}"
 
 
 rule synth_video:
@@ -67,6 +68,7 @@ rule reenact:
     params:
         cfg=stage_json("reenact"),
         nerf=stage_json("nerf"),
+        device=torch_device,
         body=stage_json("body"),
         digest=digests("reenact", "nerf", "body"),
         video=video_args,
@@ -82,4 +84,4 @@ rule reenact:
         gpu=1,
     shell:
         "python -m pfavatar.entry.reenact --params {params.cfg:q} --nerf {params.nerf:q} --body {params.body:q}"
-        " --avatar {input.avatar} {params.video} --threads {threads} --out {output} --log {log}"
+        " --avatar {input.avatar} {params.video} --device {params.device} --threads {threads} --out {output} --log {log}"

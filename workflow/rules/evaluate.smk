@@ -42,6 +42,7 @@ rule evaluate_avatar:
     params:
         cfg=stage_json("evaluate"),
         body=stage_json("body"),
+        device=torch_device,
         digest=digests("evaluate", "body"),
         album=album,
     conda:
@@ -56,4 +57,4 @@ rule evaluate_avatar:
     shell:
         "python -m pfavatar.entry.evaluate_avatar --params {params.cfg:q} --body {params.body:q} --avatar {input.avatar}"
         " --samples {input.prep}/samples.json --album {params.album:q} --data-root ."
-        " --threads {threads} --out {output} --log {log}"
+        " --device {params.device} --threads {threads} --out {output} --log {log}"
