@@ -82,10 +82,12 @@ def _consensus(chosen: list[SurfaceColours], min_views: int) -> tuple[np.ndarray
     return med, valid
 
 
-def consensus_choice(candidates: list[list[SurfaceColours]], unknown: float = 2.0, rounds: int = 2, min_views: int = 2,
-                     min_overlap: int = 200) -> tuple[list[int], list[float]]:
+def consensus_choice(candidates: list[list[SurfaceColours]], unknown: float = 2.0, switch: float = 0.7, rounds: int = 2,
+                     min_views: int = 2, min_overlap: int = 200) -> tuple[list[int], list[float]]:
     """Per photo, the index of the candidate (hypothesis) whose colours agree best with the
-    other photos' chosen ones; candidates[n][0] is the keypoint fit's own choice, kept on ties.
+    other photos' chosen ones; candidates[n][0] is the keypoint fit's own choice, replaced only
+    by a candidate whose disagreement is below `switch` x its own (a plain outfit looks alike
+    from the front and the back: there the colours must not decide on noise).
     A candidate that paints surface no other photo sees has no evidence for or against it: it
     scores `unknown` x the album's typical (median) disagreement, so it replaces only a pick
     that disagrees that much (a back view's wrong hypothesis, painting a back onto the front
@@ -106,7 +108,7 @@ def consensus_choice(candidates: list[list[SurfaceColours]], unknown: float = 2.
                 continue
             scores = np.nan_to_num(scores_of(n, cands), nan=unknown * typical)
             best = int(np.argmin(scores))
-            if scores[best] < scores[pick[n]]:
+            if scores[best] < switch * scores[pick[n]]:
                 changed, pick[n] = True, best
         if not changed:
             break

@@ -496,11 +496,15 @@ def _coloured(photos: list[PhotoInput]) -> bool:
 def _choose_facing(rig: "_Rig", photos: list[PhotoInput], losses: torch.Tensor, R: torch.Tensor, t: torch.Tensor,
                    pose: torch.Tensor, f: torch.Tensor, cfg: FitConfig, S: int) -> torch.Tensor:
     """Per photo, the hypothesis (N,) the fit goes on with: the keypoint loss's best, unless
-    hypotheses within `hypothesis_margin` of it paint colours that agree better with the
-    other photos' (`pfavatar.body.facing`)."""
-    if not _coloured(photos):  # without colours, swapped left/right would be a coin toss: keep the labels given
-        return losses[:, :S].argmin(1)
-    best = losses.argmin(1)
+    hypotheses within `hypothesis_margin` of it paint colours that clearly agree better with the
+    other photos' (`pfavatar.body.facing`). The detector's own left and right are trusted
+    unless swapping them fits the keypoints better by that margin, or the colours say so."""
+    given, swapped = losses[:, :S].min(1), losses[:, S:].min(1) if losses.shape[1] > S else None
+    best = losses[:, :S].argmin(1)
+    if swapped is not None:
+        best = torch.where(swapped * (1 + cfg.hypothesis_margin) < given, S + losses[:, S:].argmin(1), best)
+    if not _coloured(photos):
+        return best
     candidates, index = [], []
     for n, p in enumerate(photos):
         close = (losses[n] <= losses[n, best[n]] * (1 + cfg.hypothesis_margin) + 1e-6).nonzero()[:, 0].tolist()
