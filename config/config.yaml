@@ -363,6 +363,16 @@ boothavatar:                # stage 2: distil the canonical NeRF avatar -> booth
     prior_weight: 1.0       # keep the density at the fitted body's prior: squared learned residual at the ray samples
     surface_weight: 1.0     # surface-colour term: field colour at the exact canonical point each person pixel shows
     surface_points_per_step: 4096  # surface points of that term per step
+    holdout: 2              # usable photos left out of every album term (evenly spaced over them by id) and predicted by the avatar in the render stage: evaluation.json `holdout`, the quality figure without ground truth (0 = none)
+    appearance:             # per-photo colour transform of the rendered colour in the photometric and surface-colour terms (the canonical avatar renders with the identity)
+      mode: gain_bias       # off | gain_bias (per-channel gain + bias) | affine (3x3 matrix + bias)
+      weight: 1.0           # prior toward the identity: squared deviation of matrix and bias, mean over photos
+      lr: 0.005             # Adam learning rate of the transforms
+    refine:                 # per-photo rigid camera correction (axis-angle about the posed body's centre + translation), trained through the same terms
+      enabled: false        # refine each used photo's camera (boothavatar/<s>/photo_params.json: refined w2c, change in degrees / cm; render's evaluation.json `fit_refined` on a synthetic album)
+      lr: 0.001             # Adam learning rate (radians and metres per step)
+      rotation_weight: 10.0 # prior on the squared rotation (rad^2), mean over photos
+      translation_weight: 100.0  # prior on the squared translation (m^2), mean over photos
   weights:                  # loss weights, each schedulable
     sds: 1.0                # 3D-SDS (0 = no diffusion model is loaded)
     geo: 1.0                # multiplies geo.weight

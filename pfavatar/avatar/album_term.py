@@ -8,6 +8,11 @@ photometric term on person pixels, a silhouette term (person vs background near 
 an opacity term that pushes every ray to be either empty or opaque (a crisp surface, not a
 haze), and a surface-colour term: the field's colour at the exact canonical surface point
 each person pixel shows, which converges in a fraction of the steps ray rendering needs.
+
+Each photo's learned colour transform and camera correction (`PhotoParams`) sit between the
+field and that photo's pixels in both colour terms. `holdout` photos, evenly spaced over the
+usable ones, are kept out of every term: the avatar's prediction of them is its quality
+figure without ground truth (scored by the render stage, `pfavatar.evaluate.holdout`).
 """
 
 from __future__ import annotations
@@ -22,6 +27,7 @@ import numpy as np
 import torch
 from annotated_types import Ge, Interval
 
+from pfavatar.avatar.photo_params import AppearanceConfig, PhotoParams, RefineConfig
 from pfavatar.avatar.photo_rays import PERSON, PhotoSource, RayBatch, composite_rays
 from pfavatar.body.fit import AlbumFit, FitConfig
 from pfavatar.body.posed_space import PosedSpace
@@ -52,8 +58,17 @@ class AlbumConfig:
     prior_weight: NonNegative = 1.0  # weight of keeping the density at the fitted body's prior (squared learned residual at the samples)
     surface_weight: NonNegative = 1.0  # weight of the surface-colour term (field colour at the canonical point a person pixel shows)
     surface_points_per_step: Count = 4096  # surface points of that term per step
+    holdout: NonNegativeInt = 2  # usable photos left out of every album term, evenly spaced over them by id, and scored by the render stage (0 = none)
+    appearance: AppearanceConfig = field(default_factory=AppearanceConfig)
+    refine: RefineConfig = field(default_factory=RefineConfig)
 
 
+def holdout_ids(ids: list[str], k: int) -> list[str]:
+    """`k` of `ids` evenly spaced over their sorted order (the middle of each of k equal runs);
+    at least two photos are left to train on."""
+    ids = sorted(ids)
+    k = min(k, max(0, len(ids) - 2))
+    return [ids[int((i + 0.5) * len(ids) / k)] for i in range(k)]
 
 
 @dataclass
@@ -69,6 +84,8 @@ class AlbumTerm:
 
     def __init__(self, entries: list[PhotoEntry], report: list[dict], cfg: AlbumConfig):
         self.entries, self.report, self.cfg = entries, report, cfg
+        centres = np.array([e.source.posed.mean(0) for e in entries]).reshape(-1, 3)
+        self.params = PhotoParams(len(entries), centres, cfg.appearance, cfg.refine)
 
     def __len__(self) -> int:
         return sum(len(e.source.person_idx) for e in self.entries)
@@ -78,21 +95,27 @@ class AlbumTerm:
 
     @classmethod
     def build(cls, samples_json: Path, results_root: Path, fit: AlbumFit, cfg: AlbumConfig) -> "AlbumTerm":
-        """Photos of samples.json that the fit marked usable, at `cfg.resolution`."""
+        """Photos of samples.json that the fit marked usable, at `cfg.resolution`, less the held-out ones."""
         data = json.loads(Path(samples_json).read_text())
         fits = fit.by_id()
         body = fit.body
+        photos = [s for s in data["samples"] if s.get("kind", "photo") == "photo"]
+        held = set(holdout_ids([s["id"] for s in photos if s["id"] in fits and fits[s["id"]].used], cfg.holdout))
         entries, report = [], []
-        for s in (s for s in data["samples"] if s.get("kind", "photo") == "photo"):
+        for s in photos:
             row = {"id": s["id"], "used": False}
             pf = fits.get(s["id"])
+            W0, H0 = int(s["width"]), int(s["height"])
+            scale = cfg.resolution / max(W0, H0) if cfg.resolution else 1.0
+            W, H = max(8, round(W0 * scale)), max(8, round(H0 * scale))
             if pf is None or not pf.used:
                 row["reason"] = "not in the body fit" if pf is None else f"body fit: {pf.reason or 'not used'}"
                 report.append(row)
                 continue
-            W0, H0 = int(s["width"]), int(s["height"])
-            scale = cfg.resolution / max(W0, H0) if cfg.resolution else 1.0
-            W, H = max(8, round(W0 * scale)), max(8, round(H0 * scale))
+            if s["id"] in held:
+                row.update(holdout=True, width=W, height=H, reason="held out: scored, never trained on")
+                report.append(row)
+                continue
             image = read_image(results_root / s["image"], "rgb", (W, H))
             mask = read_image(results_root / s["mask"], "gray", (W, H))
             space = PosedSpace.of(body, pf.pose, cfg.max_distance, cfg.round_trip_tolerance)
@@ -113,28 +136,51 @@ class AlbumTerm:
         k = min(self.cfg.photos_per_step, len(self.entries))
         return torch.randperm(len(self.entries), generator=generator)[:k].tolist()
 
-    def batch(self, generator: torch.Generator) -> RayBatch:
-        """Rays from `photos_per_step` photos drawn at random (person and background pixels)."""
+    def batch(self, generator: torch.Generator) -> tuple[RayBatch, torch.Tensor]:
+        """Rays from `photos_per_step` photos drawn at random (person and background pixels), and
+        each ray's photo (index into `entries`)."""
         cfg = self.cfg
         chosen = self._chosen(generator)
         per = max(1, cfg.rays_per_step // len(chosen))
         n_bg = int(round(per * cfg.background_fraction))
-        parts = []
+        parts, photo = [], []
         for i in chosen:
             src = self.entries[i].source
             pools = [(src.person_idx, per - n_bg), (src.background_idx, n_bg if len(src.background_idx) else 0)]
             idx = np.concatenate([pool[torch.randint(0, len(pool), (n,), generator=generator).numpy()]
                                   for pool, n in pools if n > 0])
-            parts.append(src.rays(idx, cfg.samples_per_ray, generator))
-        return RayBatch(*(torch.cat([getattr(p, f) for p in parts]) for f in ("points", "valid", "deltas", "rgb", "label", "posed")))
+            parts.append(src.rays(idx, cfg.samples_per_ray, generator, warp=self.params.warp(i)))
+            photo.append(torch.full((len(idx),), i, dtype=torch.long))
+        batch = RayBatch(*(torch.cat([getattr(p, f) for p in parts]) for f in ("points", "valid", "deltas", "rgb", "label", "posed")))
+        return batch, torch.cat(photo)
 
     def _colour(self, diff: torch.Tensor) -> torch.Tensor:
         """Per-ray colour error of (N, 3) differences."""
         return diff.abs().sum(-1) if self.cfg.colour_loss == "l1" else diff.square().sum(-1)
 
+    def _surface(self, field_fn, generator: torch.Generator) -> torch.Tensor | None:
+        """The surface-colour term: the field's colour at canonical surface points, through each
+        photo's colour transform, against the photo's colour where its (refined) camera sees them."""
+        n = max(1, self.cfg.surface_points_per_step // self.cfg.photos_per_step)
+        pts, target, photo = [], [], []
+        for i in self._chosen(generator):
+            src = self.entries[i].source
+            if not len(src.surface_points):
+                continue
+            canonical, rgb, posed = src.surface(n, generator)
+            if self.cfg.refine.enabled:
+                rgb = src.colour_at(self.params.project(i, src.camera, posed))
+            pts.append(canonical), target.append(rgb), photo.append(torch.full((n,), i, dtype=torch.long))
+        if not pts:
+            return None
+        colour = self.params.colour(torch.cat(photo), field_fn(torch.cat(pts))[1].float())
+        return self._colour(colour - torch.cat(target)).mean()
+
     def loss(self, field_fn, generator: torch.Generator) -> dict[str, torch.Tensor]:
-        """Photometric (person pixels, over a random background), silhouette and opacity terms on a ray batch."""
-        b = self.batch(generator)
+        """Photometric (person pixels, over a random background), silhouette, opacity, prior and
+        surface-colour terms on a ray batch, and the priors of the photos' colour transforms
+        (`appearance`) and camera corrections (`camera`), already weighted."""
+        b, photo = self.batch(generator)
         n, S = b.valid.shape
         flat = b.points.reshape(-1, 3)
         vf = b.valid.reshape(-1)
@@ -146,6 +192,7 @@ class AlbumTerm:
             sigma = sigma.index_put(where, s.float())
             rgb = rgb.index_put(where, c.float())
         color, alpha = composite_rays(sigma.view(n, S), rgb.view(n, S, 3), b.deltas)
+        color = self.params.colour(photo, color, alpha)
         bg = torch.rand(1, 3, generator=generator)
         person = b.label == PERSON
         over = color + (1 - alpha[:, None]) * bg
@@ -157,9 +204,24 @@ class AlbumTerm:
         if self.cfg.prior_weight > 0 and vf.any():
             terms["prior"] = field_fn.density_residual(flat[vf]).float().square().mean()
         if self.cfg.surface_weight > 0:
-            pairs = [self.entries[i].source.surface(max(1, self.cfg.surface_points_per_step // self.cfg.photos_per_step), generator)
-                     for i in self._chosen(generator) if len(self.entries[i].source.surface_points)]
-            if pairs:
-                pts, target = torch.cat([p[0] for p in pairs]), torch.cat([p[1] for p in pairs])
-                terms["surface"] = self._colour(field_fn(pts)[1].float() - target).mean()
+            surface = self._surface(field_fn, generator)
+            if surface is not None:
+                terms["surface"] = surface
+        if self.cfg.appearance.mode != "off":
+            terms["appearance"] = self.cfg.appearance.weight * self.params.colour_prior()
+        if self.cfg.refine.enabled:
+            terms["camera"] = self.params.camera_prior()
         return terms
+
+    def photo_params(self) -> list[dict]:
+        """Per trained photo: its colour transform and, when refined, its refined `w2c` (the intrinsics are the fit's) and the change."""
+        rows = []
+        with torch.no_grad():
+            M, bias = self.params.colour_matrices(), getattr(self.params, "colour_bias", None)
+            for i, e in enumerate(self.entries):
+                row = {"id": e.id, "colour_matrix": M[i].tolist(), "colour_bias": bias[i].tolist() if bias is not None else [0.0] * 3}
+                if self.cfg.refine.enabled:
+                    w2c, change = self.params.refined_w2c(i, e.source.camera)
+                    row.update(w2c=w2c.tolist(), **change)
+                rows.append(row)
+        return rows

@@ -101,10 +101,15 @@ class PhotoSource:
         bary = frags.bary.numpy().reshape(-1, 3)[hit]
         cv = space.canonical_vertices.astype(np.float32)
         self.surface_points = np.einsum("nk,nkc->nc", bary, cv[tri]).astype(np.float32)
+        self.surface_posed = np.einsum("nk,nkc->nc", bary, self.posed[tri]).astype(np.float32)  # where the photo's camera sees them
         self.surface_rgb = self.image[torch.as_tensor(np.flatnonzero(hit))]
 
-    def rays(self, idx: np.ndarray, samples: int, generator: torch.Generator) -> RayBatch:
-        """Stratified samples of the rays through flat pixel indices `idx`, mapped to canonical space."""
+    def rays(self, idx: np.ndarray, samples: int, generator: torch.Generator, warp=None) -> RayBatch:
+        """Stratified samples of the rays through flat pixel indices `idx`, mapped to canonical space.
+
+        `warp` (torch (N, 3) -> (N, 3)): the photo's camera correction (`PhotoParams.warp`); the
+        nearest-surface blend transforms are taken at the warped points as constants, and applied
+        in torch, so the canonical points are differentiable in the correction."""
         cam = self.camera
         W = cam.width
         px = torch.as_tensor(idx % W, dtype=torch.float32) + 0.5
@@ -116,27 +121,39 @@ class PhotoSource:
         far = torch.as_tensor(self.far[idx])
         u = (torch.arange(samples, dtype=torch.float32) + torch.rand(len(idx), samples, generator=generator)) / samples
         t = near[:, None] + (far - near)[:, None] * u
-        pts = (c2w[:3, 3] + dirs[:, None] * t[..., None]).reshape(-1, 3).numpy().astype(np.float64)
-        mapping = self.space.to_canonical(pts)
+        pts = (c2w[:3, 3] + dirs[:, None] * t[..., None]).reshape(-1, 3)
+        if warp is not None:
+            pts = warp(pts)
+        mapping = self.space.to_canonical(pts.detach().numpy().astype(np.float64))
         canon, valid = mapping.apply(pts), mapping.valid
         step = (far - near) / samples * dirs.norm(dim=-1)
         return RayBatch(
-            points=torch.as_tensor(canon.reshape(len(idx), samples, 3), dtype=torch.float32),
+            points=canon.reshape(len(idx), samples, 3),
             valid=torch.as_tensor(valid.reshape(len(idx), samples)),
             deltas=step[:, None].expand(len(idx), samples).contiguous(),
             rgb=self.image[torch.as_tensor(idx)].float() / 255.0,
             label=torch.as_tensor(self.label[idx], dtype=torch.int8),
-            posed=torch.as_tensor(pts.reshape(len(idx), samples, 3), dtype=torch.float32),
+            posed=pts.detach().reshape(len(idx), samples, 3),
         )
 
-    def surface(self, n: int, generator: torch.Generator) -> tuple[torch.Tensor, torch.Tensor]:
-        """n random (canonical surface point, target colour) pairs of this photo's person pixels."""
+    def surface(self, n: int, generator: torch.Generator) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """n random (canonical surface point, target colour, posed surface point) triples of this photo's person pixels."""
         i = torch.randint(0, len(self.surface_points), (n,), generator=generator)
-        return torch.as_tensor(self.surface_points[i.numpy()]), self.surface_rgb[i].float() / 255.0
+        return (torch.as_tensor(self.surface_points[i.numpy()]), self.surface_rgb[i].float() / 255.0,
+                torch.as_tensor(self.surface_posed[i.numpy()]))
+
+    def colour_at(self, pixels: torch.Tensor) -> torch.Tensor:
+        """The photo's colours (N, 3) at pixel coordinates (N, 2) (x, y; bilinear, differentiable in them)."""
+        W, H = self.camera.width, self.camera.height
+        img = self.image.view(H, W, 3).permute(2, 0, 1)[None].float() / 255.0
+        grid = torch.stack([2 * pixels[:, 0] / W - 1, 2 * pixels[:, 1] / H - 1], -1)
+        out = torch.nn.functional.grid_sample(img, grid.view(1, 1, -1, 2).to(img), mode="bilinear",
+                                              padding_mode="border", align_corners=False)
+        return out[0, :, 0].T
 
     def nbytes(self) -> int:
         arrays = (self.near, self.far, self.label, self.person_idx, self.background_idx, self.posed, self.space.forward,
-                  self.space.posed.ring, self.surface_points)
+                  self.space.posed.ring, self.surface_points, self.surface_posed)
         return int(sum(a.nbytes for a in arrays) + self.space.posed.tri.numel() * 4 + self.image.numel()
                    + self.surface_rgb.numel() + self.space.posed.tree.size * 64)
 

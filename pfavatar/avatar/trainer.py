@@ -125,6 +125,9 @@ class BoothAvatar:
             self.field, self.occupancy = start
         self.sds_field = self.field  # what SDS renders (a region edit renders the field only inside its region)
         self.optimizer = make_optimizer(self.field, 1.0, 1.0)  # rates set per step from the schedule
+        if album is not None:
+            for group in album.params.param_groups():  # the photos' colour transforms and camera corrections
+                self.optimizer.add_param_group(group)
         self.gen = torch.Generator().manual_seed(cfg.train.seed)
         self.sampler = CameraSampler(body, cfg.camera)
         self.geo = None
@@ -208,14 +211,15 @@ class BoothAvatar:
             loss = loss + w_album * (cfg.album.photo_weight * terms["photo"] + cfg.album.silhouette_weight * terms["silhouette"]
                                      + cfg.album.opacity_weight * terms["opacity"]
                                      + cfg.album.surface_weight * terms.get("surface", 0.0)
-                                     + cfg.album.prior_weight * terms.get("prior", 0.0))
+                                     + cfg.album.prior_weight * terms.get("prior", 0.0)
+                                     + terms.get("appearance", 0.0) + terms.get("camera", 0.0))
             row.update({k: float(v.detach()) for k, v in terms.items()})
         return loss, row
 
     def train_step(self, step: int, total: int) -> dict:
         lr = value_at(self.cfg.train.lr, step, total)
         for group in self.optimizer.param_groups:
-            group["lr"] = lr
+            group["lr"] = group.get("fixed_lr", lr)
         if step > 0 and step % self.nerf_cfg.occupancy.update_every == 0:
             self.occupancy.update(self.field, step=step, generator=self.gen)
         loss, row = self.losses(step, total)
@@ -223,15 +227,25 @@ class BoothAvatar:
         self.optimizer.zero_grad(set_to_none=True)
         if loss.requires_grad:
             loss.backward()
-            if all(p.grad is None or torch.isfinite(p.grad).all() for p in self.field.parameters()):
+            if all(p.grad is None or torch.isfinite(p.grad).all() for p in self._trained()):
                 self.optimizer.step()
             else:
                 self.skipped += 1
         row["loss"] = float(loss.detach())
         return row
 
+    def _trained(self) -> list[torch.nn.Parameter]:
+        return [p for group in self.optimizer.param_groups for p in group["params"]]
+
+    def _modules(self) -> dict[str, torch.nn.Module]:
+        """What a checkpoint holds besides the optimizer."""
+        modules = {"field": self.field, "occupancy": self.occupancy}
+        if self.album is not None:
+            modules["photos"] = self.album.params
+        return modules
+
     def _save(self, folder: Path, fingerprint: str) -> None:
-        save_state(folder, self.step, {"field": self.field, "occupancy": self.occupancy}, self.optimizer,
+        save_state(folder, self.step, self._modules(), self.optimizer,
                    {"gen": self.gen}, {"history": self.history, "skipped": self.skipped, "fingerprint": fingerprint})
 
     def train(self, work: Path, validate: Callable[[int], None] | None = None, stop_after: int | None = None,
@@ -244,7 +258,7 @@ class BoothAvatar:
         if has_state(state) and not has_state(state, fingerprint):
             log.info("ignoring the saved state in %s: it was made with other settings or inputs", state)
         if has_state(state, fingerprint):
-            self.step, extra = load_state(state, {"field": self.field, "occupancy": self.occupancy}, self.optimizer, {"gen": self.gen})
+            self.step, extra = load_state(state, self._modules(), self.optimizer, {"gen": self.gen})
             self.history, self.skipped = extra["history"], extra["skipped"]
             log.info("resumed at step %d from %s", self.step, state)
         t0 = time.time()
@@ -288,7 +302,8 @@ def loss_curves_png(history: list[dict], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    keys = [k for k in ("loss", "sds", "geo", "preserve", "photo", "surface", "silhouette", "opacity", "prior", "sds_grad") if any(k in r for r in history)]
+    keys = [k for k in ("loss", "sds", "geo", "preserve", "photo", "surface", "silhouette", "opacity", "prior", "appearance", "camera", "sds_grad")
+            if any(k in r for r in history)]
     fig, axes = plt.subplots(1, len(keys), figsize=(3.2 * len(keys), 2.6), squeeze=False)
     for ax, k in zip(axes[0], keys):
         steps = np.array([r["step"] for r in history if k in r and np.isfinite(r[k])])

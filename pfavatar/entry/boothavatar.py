@@ -2,8 +2,9 @@
 
 Writes avatar.safetensors + avatar.json (the NeRF and its occupancy grid, loadable with
 `pfavatar.nerf.checkpoint.load_field`), history.json (loss per term per step),
-loss_curves.png, album_report.json (per-photo fit error, used or why not), validation/
-(periodic renders) and manifest.json. Resumable state lives in --work (kept across a killed run).
+loss_curves.png, album_report.json (per photo: used, held out, or why not), photo_params.json
+(per trained photo: its learned colour transform and, with `album.refine`, its refined camera
+and the change), validation/ (periodic renders) and manifest.json. Resumable state lives in --work (kept across a killed run).
 """
 
 import json
@@ -76,6 +77,7 @@ def main(argv=None):
         write_json(tmp / "history.json", history)
         loss_curves_png(history, tmp / "loss_curves.png")
         write_json(tmp / "album_report.json", album.report if album is not None else [])
+        write_json(tmp / "photo_params.json", album.photo_params() if album is not None else [])
         if val_dir.is_dir():
             (tmp / "validation").mkdir()
             for f in sorted(val_dir.glob("*.png")):

@@ -3,7 +3,9 @@
 avatar.safetensors + avatar.json (the canonical NeRF), views/rgb_{000,090,180,270}.png and
 mask_*.png (512 px, GT protocol), turntable.mp4, avatar.glb, avatar_rigged.glb (skinned to the
 body's skeleton, with the walk cycle), evaluation.json (PSNR/SSIM/mask IoU against the GT views
-of a synthetic album, and of the body-only initialisation), summary.png, manifest.json.
+of a synthetic album, and of the body-only initialisation; `holdout`: the album photos
+BoothAvatar held out, predicted by the avatar and by the untextured body, any album),
+summary.png, manifest.json.
 """
 
 import json
@@ -14,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from pfavatar.avatar.animation import Avatar
 from pfavatar.avatar.render import (
     RenderOutputsConfig, gt_views_folder, load_avatar, load_gt, protocol_cameras, summary_page, write_avatar_files,
 )
@@ -22,11 +25,22 @@ from pfavatar.body.config import BodyConfig, build_body
 from pfavatar.body.coverage import coverage_lines
 from pfavatar.config import from_dict
 from pfavatar.entry import common
+from pfavatar.evaluate.fit_accuracy import fit_accuracy, refined_fit
+from pfavatar.evaluate.holdout import holdout_scores, load_holdout_inputs
 from pfavatar.evaluate.metrics import evaluate_views
+from pfavatar.evaluate.models import EvaluateConfig, load_networks
 from pfavatar.io.atomic import atomic_dir, write_json
 from pfavatar.io.images import read_image
 from pfavatar.nerf.config import NerfConfig
 from pfavatar.nerf.occupancy import OccupancyGrid
+
+
+def untextured(nerf_cfg: NerfConfig, body, occupancy_cfg) -> tuple:
+    """The body-only initialisation of `body` and its occupancy grid (the untextured baseline)."""
+    field = init_field(nerf_cfg, body)
+    occupancy = OccupancyGrid(occupancy_cfg, field=field)
+    occupancy.update(field)
+    return field, occupancy
 
 
 def main(argv=None):
@@ -38,6 +52,7 @@ def main(argv=None):
     p.add_argument("--bodyfit", required=True, help="bodyfit/<subject> (its coverage.json goes in the summary)")
     p.add_argument("--controlbooth", default="", help="controlbooth/<subject> (its samples.png goes in the summary)")
     p.add_argument("--album", required=True, help="the album folder (a synthetic album has ../gt/views)")
+    p.add_argument("--evaluate", default="{}", help="resolved `evaluate` config as JSON (its LPIPS network scores the held-out photos)")
     p.add_argument("--out", required=True)
     args = p.parse_args(argv)
     common.start(args)
@@ -49,25 +64,39 @@ def main(argv=None):
     field, occupancy, body = load_avatar(src, body_cfg)
     gt_folder = gt_views_folder(Path(args.album)) if cfg.evaluate else None
     cams = protocol_cameras(body, cfg.view_size, gt_folder)
-    evaluation = None
+    evaluation = {}
+    held_out = load_holdout_inputs(src, Path(args.bodyfit), Path(args.prep), body) if cfg.evaluate else []
+    refined = [r for r in json.loads((src / "photo_params.json").read_text()) if "w2c" in r]
+    synthetic = Path(args.album).parent if (Path(args.album).parent / "gt" / "photos.json").is_file() else None
+    inits = {}  # the untextured starting bodies: the fitted one and the configured one
+    if cfg.evaluate_body_init and (gt_folder is not None or held_out):
+        inits = {key: untextured(nerf_cfg, b, occupancy.cfg) for key, b in (("body_init", body), ("configured_body_init", build_body(body_cfg)))}
     with atomic_dir(args.out) as tmp:
-        for name in ("avatar.safetensors", "avatar.json", "loss_curves.png", "album_report.json", "history.json"):
+        for name in ("avatar.safetensors", "avatar.json", "loss_curves.png", "album_report.json", "photo_params.json", "history.json"):
             shutil.copy2(src / name, tmp / name)
         views = write_avatar_files(tmp, field, occupancy, cams, cfg, nerf_cfg, body)
+        if cfg.evaluate and refined and synthetic is not None:  # the fit's accuracy once BoothAvatar refined its cameras
+            fit = json.loads((Path(args.bodyfit) / "fit.json").read_text())
+            evaluation["fit_refined"] = fit_accuracy(refined_fit(fit, refined), synthetic)
         if gt_folder is not None:
             gts = load_gt(gt_folder, cfg.view_size)
-            evaluation = {"avatar": evaluate_views([(v["rgb"], v["alpha"]) for v in views], gts)}
-            if cfg.evaluate_body_init:  # the untextured starting bodies: the fitted one and the configured one
-                for key, b in (("body_init", body), ("configured_body_init", build_body(body_cfg))):
-                    init = init_field(nerf_cfg, b)
-                    init_occ = OccupancyGrid(occupancy.cfg, field=init)
-                    init_occ.update(init)
-                    with torch.no_grad():
-                        iv = render_cameras(init, init_occ, cams, nerf_cfg)
-                    evaluation[key] = evaluate_views([(v["rgb"], v["alpha"]) for v in iv], gts)
+            evaluation["avatar"] = evaluate_views([(v["rgb"], v["alpha"]) for v in views], gts)
+            for key, (init, init_occ) in inits.items():
+                with torch.no_grad():
+                    iv = render_cameras(init, init_occ, cams, nerf_cfg)
+                evaluation[key] = evaluate_views([(v["rgb"], v["alpha"]) for v in iv], gts)
             evaluation["gt"] = str(gt_folder)
+        if held_out:
+            networks = load_networks(from_dict(EvaluateConfig, json.loads(args.evaluate), prefix="evaluate"), families=("lpips",))
+            evaluation["holdout"] = {"avatar": holdout_scores(Avatar(field, occupancy, body), held_out, nerf_cfg.render, networks.lpips)}
+            if "body_init" in inits:
+                evaluation["holdout"]["body_init"] = holdout_scores(Avatar(*inits["body_init"], body), held_out, nerf_cfg.render, networks.lpips)
+            evaluation["holdout"]["unavailable"] = networks.unavailable
+        if evaluation:
             write_json(tmp / "evaluation.json", evaluation)
-            common.log.info("evaluation: %s", {k: v["mean"] for k, v in evaluation.items() if isinstance(v, dict)})
+            common.log.info("evaluation: %s", {k: v["mean"] for k, v in evaluation.items() if isinstance(v, dict) and "mean" in v})
+            if "holdout" in evaluation:
+                common.log.info("held-out photos: %s", {k: v["mean"] for k, v in evaluation["holdout"].items() if k != "unavailable"})
         # the one-page summary
         samples = json.loads((Path(args.prep) / "samples.json").read_text())
         root = Path(args.prep).parent.parent
@@ -82,17 +111,20 @@ def main(argv=None):
         coverage = json.loads((Path(args.bodyfit) / "coverage.json").read_text())
         write_json(tmp / "coverage.json", coverage)
         lines += coverage_lines(coverage)
-        if evaluation is not None:
+        if evaluation:
+            for k, v in evaluation.get("holdout", {}).items():
+                if k != "unavailable":
+                    lines.append(f"held-out photos, {k}: PSNR in the person mask {v['mean']['psnr']:.2f} dB  SSIM {v['mean']['ssim']:.3f}")
             for k in ("avatar", "body_init", "configured_body_init"):
                 if k in evaluation:
                     m = evaluation[k]["mean"]
                     lines.append(f"{k}: PSNR {m['psnr']:.2f} dB  PSNR in union of masks {m['psnr_union']:.2f} dB  "
                                  f"SSIM {m['ssim']:.3f}  mask IoU {m['mask_iou']:.3f}")
         summary_page(tmp / "summary.png", album, read_image(grid) if grid is not None and grid.is_file() else None,
-                     [v["composite"] for v in views], [g[0] for g in gts] if evaluation else None,
+                     [v["composite"] for v in views], [g[0] for g in gts] if gt_folder is not None else None,
                      read_image(src / "loss_curves.png"), lines)
         write_json(tmp / "manifest.json", common.manifest("render", cfg, None, started, nerf=json.loads(args.nerf),
-                                                          evaluation=evaluation["avatar"]["mean"] if evaluation else None))
+                                                          evaluation=evaluation["avatar"]["mean"] if "avatar" in evaluation else None))
 
 
 if __name__ == "__main__":

@@ -1,7 +1,9 @@
 """Benchmark tables over a set of subjects: avatar quality, body-fit accuracy and wall time per stage.
 
 One row per subject from what the workflow already wrote under results/: the avatar's and
-the body-only baseline's scores (avatar/<s>/evaluation.json), the album fit's accuracy
+the body-only baseline's scores (avatar/<s>/evaluation.json: on the GT views, and `holdout_*`
+on the album photos BoothAvatar never trained on, inside their person masks; `refined_*`: the fit
+after BoothAvatar refined its cameras), the album fit's accuracy
 against the synthetic ground truth (bodyfit/<s>/fit_accuracy.json) and Snakemake's
 benchmark files (benchmarks/<rule>/<s>.tsv, column `s`). A figure that is missing is None
 ("n/a" in the tables), never a guess: a stage time with no benchmark file, a total with a
@@ -27,6 +29,10 @@ FIGURES: dict[str, tuple[str, tuple[str, ...], str]] = {
     "mask_iou": ("avatar/{s}/evaluation.json", ("avatar", "mean", "mask_iou"), "{:.3f}"),
     "body_psnr": ("avatar/{s}/evaluation.json", ("body_init", "mean", "psnr"), "{:.2f}"),
     "body_mask_iou": ("avatar/{s}/evaluation.json", ("body_init", "mean", "mask_iou"), "{:.3f}"),
+    "holdout_psnr": ("avatar/{s}/evaluation.json", ("holdout", "avatar", "mean", "psnr"), "{:.2f}"),
+    "holdout_ssim": ("avatar/{s}/evaluation.json", ("holdout", "avatar", "mean", "ssim"), "{:.3f}"),
+    "holdout_lpips": ("avatar/{s}/evaluation.json", ("holdout", "avatar", "mean", "lpips"), "{:.3f}"),
+    "holdout_body_psnr": ("avatar/{s}/evaluation.json", ("holdout", "body_init", "mean", "psnr"), "{:.2f}"),
     "pa_mpjpe_mm": ("bodyfit/{s}/fit_accuracy.json", ("mean", "pa_mpjpe_mm"), "{:.1f}"),
     "mpjpe_mm": ("bodyfit/{s}/fit_accuracy.json", ("mean", "mpjpe_mm"), "{:.1f}"),
     "rotation_error_deg": ("bodyfit/{s}/fit_accuracy.json", ("mean", "rotation_error_deg"), "{:.1f}"),
@@ -34,6 +40,8 @@ FIGURES: dict[str, tuple[str, tuple[str, ...], str]] = {
     "shape_vertex_error_scaled_mm": ("bodyfit/{s}/fit_accuracy.json", ("mean", "shape_vertex_error_scaled_mm"), "{:.1f}"),
     "height_ratio": ("bodyfit/{s}/fit_accuracy.json", ("mean", "height_ratio"), "{:.3f}"),
     "fit_silhouette_iou": ("bodyfit/{s}/fit_accuracy.json", ("mean", "silhouette_iou"), "{:.3f}"),
+    "refined_pa_mpjpe_mm": ("avatar/{s}/evaluation.json", ("fit_refined", "mean", "pa_mpjpe_mm"), "{:.1f}"),
+    "refined_rotation_error_deg": ("avatar/{s}/evaluation.json", ("fit_refined", "mean", "rotation_error_deg"), "{:.1f}"),
 }
 TIME_COLUMNS = tuple(f"time_{stage}_s" for stage in STAGES) + ("time_total_s",)
 COLUMNS = ("subject", *FIGURES, *TIME_COLUMNS)
@@ -118,6 +126,7 @@ def to_markdown(rows: list[Row], title: str) -> str:
 
     lines = [f"# {title}", "",
              "Scores against the synthetic ground truth (avatar: 4 canonical GT views; body fit: album photos); "
+             "holdout_*: held-out album photos inside their person masks (no ground truth needed); "
              "wall time per stage in seconds. n/a = not available.", "",
              "| " + " | ".join(COLUMNS) + " |", "|" + " --- |" * len(COLUMNS)]
     lines += ["| " + " | ".join(cell(r, c) for c in COLUMNS) + " |" for r in rows]

@@ -138,3 +138,11 @@ def fit_accuracy(fit: dict, album_dir: Path) -> dict:
     mean["height_ratio"] = float(fit_body.vertices[:, 1].max() / true_body.vertices[:, 1].max())
     mean.update(photos_fitted=len(rows), photos_used=sum(r["used"] for r in rows), photos_unfitted=unfitted)
     return {"photos": rows, "mean": mean}
+
+
+def refined_fit(fit: dict, photo_params: list[dict]) -> dict:
+    """`fit` (fit.json) with the cameras BoothAvatar refined (boothavatar's photo_params.json rows
+    with a `w2c`) in place of the fitted ones: to score the fit after refinement."""
+    w2c = {r["id"]: r["w2c"] for r in photo_params if "w2c" in r}
+    photos = [{**p, "camera": {**p["camera"], "w2c": w2c[p["id"]]}} if p["id"] in w2c else p for p in fit["photos"]]
+    return {**fit, "photos": photos}

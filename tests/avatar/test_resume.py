@@ -27,9 +27,10 @@ def test_killed_run_resumes_and_finishes(body, small_nerf, tmp_path):
 
 def test_resume_with_sds_and_album_term_is_bit_identical(body, small_nerf, album, tmp_path):
     """The full loss (SDS through a real GuidanceModel with prompts and skeleton control, the
-    album term, L_geo): a run killed after step 3 and resumed ends bit-identical to an
-    uninterrupted one, and actually used every term."""
+    album term with its per-photo colour transforms and camera corrections, L_geo): a run killed
+    after step 3 and resumed ends bit-identical to an uninterrupted one, and actually used every term."""
     from pfavatar.avatar.album_term import AlbumConfig, AlbumTerm
+    from pfavatar.avatar.photo_params import RefineConfig
     from pfavatar.avatar.trainer import WeightsConfig
     from pfavatar.diffusion.backends import DiffusionConfig
     from pfavatar.diffusion.guidance import GuidanceModel
@@ -38,7 +39,7 @@ def test_resume_with_sds_and_album_term_is_bit_identical(body, small_nerf, album
     guidance = GuidanceModel.load(DiffusionConfig(base_model="tiny", controlnet="tiny", tiny_cache=str(tmp_path / "tiny"), device="cpu"))
     cfg = BoothAvatarConfig(train=TrainConfig(steps=6, checkpoint_every=3, validate_every=0, seed=5, resolution=16, unet_resolution=64),
                             geo=GeoConfig(num_points=500, batch=128), weights=WeightsConfig(sds=0.01),
-                            album=AlbumConfig(rays_per_step=64, samples_per_ray=8, surface_points_per_step=64))
+                            album=AlbumConfig(rays_per_step=64, samples_per_ray=8, surface_points_per_step=64, refine=RefineConfig(enabled=True)))
 
     def trainer():
         term = AlbumTerm.build(root / "samples.json", root, fit, cfg.album)
@@ -53,7 +54,8 @@ def test_resume_with_sds_and_album_term_is_bit_identical(body, small_nerf, album
     resumed.train_step = lambda *a: (steps_run.append(a[0]), step(*a))[1]
     hist = resumed.train(tmp_path / "b")
     assert resumed.step == 6 and steps_run == [3, 4, 5]  # resumed from the step-3 checkpoint
-    for a, b in zip(full.field.parameters(), resumed.field.parameters()):
+    for a, b in zip(full._trained(), resumed._trained(), strict=True):
         assert torch.equal(a, b)
+    assert not torch.equal(resumed.album.params.rotation, torch.zeros_like(resumed.album.params.rotation))
     assert [r["loss"] for r in hist] == [r["loss"] for r in full.history]
-    assert all(r["sds"] > 0 and r["photo"] > 0 and "geo" in r for r in hist)
+    assert all(r["sds"] > 0 and r["photo"] > 0 and "geo" in r and "appearance" in r and "camera" in r for r in hist)

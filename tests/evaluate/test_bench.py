@@ -18,7 +18,9 @@ def _write(path, text):
 
 def _evaluation(psnr, union=True):
     avatar = {"psnr": psnr, "ssim": 0.9, "mask_iou": 0.8, **({"psnr_union": psnr - 1} if union else {})}
-    return json.dumps({"avatar": {"mean": avatar}, "body_init": {"mean": {"psnr": 15.0, "ssim": 0.7, "mask_iou": 0.6}}})
+    holdout = {"avatar": {"mean": {"psnr": psnr - 5, "ssim": 0.8, "lpips": None}}, "body_init": {"mean": {"psnr": 12.0, "ssim": 0.6, "lpips": None}}}
+    return json.dumps({"avatar": {"mean": avatar}, "body_init": {"mean": {"psnr": 15.0, "ssim": 0.7, "mask_iou": 0.6}},
+                       "holdout": holdout})
 
 
 def _accuracy(pa):
@@ -41,6 +43,7 @@ def results(tmp_path):
 def test_rows_missing_figures_and_mean(results):
     a, b, mean = bench_rows(results, {"a": "a", "b": "b"})
     assert a["psnr"] == 20.0 and a["psnr_union"] == 19.0 and a["body_psnr"] == 15.0 and a["pa_mpjpe_mm"] == 40.0
+    assert a["holdout_psnr"] == 15.0 and a["holdout_body_psnr"] == 12.0 and a["holdout_lpips"] is None  # beside the GT scores
     assert a["time_synth_s"] == 2.5 and a["time_total_s"] == pytest.approx(2.5 * len(STAGES))
     assert b["psnr_union"] is None and b["pa_mpjpe_mm"] is None and b["fit_silhouette_iou"] is None
     assert b["time_boothavatar_s"] is None and b["time_total_s"] is None  # never a partial total

@@ -3,6 +3,7 @@ what a user sees afterwards: reruns plan nothing, an edit plans only the stages 
 and says which keys changed, a forced rerun trains again instead of resuming a finished run."""
 
 import json
+import math
 from pathlib import Path
 
 import pytest
@@ -36,6 +37,13 @@ def test_every_stage_wrote_its_outputs(chain):
         assert (avatar / name).is_file(), name
     scores = json.loads((avatar / "evaluation.json").read_text())
     assert 5.0 < scores["avatar"]["mean"]["psnr"] < 60.0
+    held_out = [r["id"] for r in json.loads((avatar / "album_report.json").read_text()) if r.get("holdout")]
+    assert len(held_out) == 1 and [p["id"] for p in scores["holdout"]["avatar"]["photos"]] == held_out
+    for key in ("avatar", "body_init"):  # the quality figure without ground truth, and its untextured baseline
+        assert all(math.isfinite(scores["holdout"][key]["mean"][m]) for m in ("psnr", "ssim")), scores["holdout"]
+    refined = json.loads((avatar / "photo_params.json").read_text())
+    assert refined and all("w2c" in r and math.isfinite(r["rotation_deg"]) for r in refined)
+    assert math.isfinite(scores["fit_refined"]["mean"]["rotation_error_deg"])
     assert (chain / "boothavatar" / "micro" / "avatar.safetensors").is_file()
     assert (chain / "controlbooth" / "micro" / "pytorch_lora_weights.safetensors").is_file()
     assert json.loads((chain / "bodyfit" / "micro" / "fit.json").read_text())["photos"]

@@ -73,7 +73,8 @@ rule render:
         cfg=stage_json("render"),
         nerf=stage_json("nerf"),
         body=stage_json("body"),
-        digest=digests("render", "nerf", "body"),
+        evaluate=stage_json("evaluate"),
+        digest=digests("render", "nerf", "body", "evaluate"),
         album=album,
     conda:
         "../../envs/pfavatar.yaml"
@@ -87,4 +88,4 @@ rule render:
     shell:
         "python -m pfavatar.entry.render --params {params.cfg:q} --nerf {params.nerf:q} --body {params.body:q}"
         " --avatar {input.avatar} --prep {input.prep} --bodyfit {input.bodyfit} --controlbooth {input.controlbooth} --album {params.album:q}"
-        " --threads {threads} --out {output} --log {log}"
+        " --evaluate {params.evaluate:q} --threads {threads} --out {output} --log {log}"

@@ -1,0 +1,108 @@
+"""Per-photo colour transforms and camera corrections, learned through the album term against a
+known field: a textured ball posed 1 m to the side, photographed by a 64 px camera."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+from scipy.spatial import ConvexHull
+
+from pfavatar.avatar.album_term import AlbumConfig, AlbumTerm, PhotoEntry
+from pfavatar.avatar.photo_params import AppearanceConfig, RefineConfig, axis_angle_matrix
+from pfavatar.avatar.photo_rays import PhotoSource
+from pfavatar.body.camera import Camera
+from pfavatar.body.posed_space import PosedSpace
+from pfavatar.body.raster import rasterize
+from pfavatar.evaluate.fit_accuracy import rotation_angle_deg
+
+RADIUS, SHIFT, SIZE = 0.3, np.array([1.0, 0.0, 0.0]), 64
+SMALL = dict(prior_weight=0.0, rays_per_step=64, photos_per_step=1, samples_per_ray=16, surface_points_per_step=256)
+
+
+def texture(x: torch.Tensor) -> torch.Tensor:
+    """The field's colour at canonical points: smooth, different per channel, in [0.15, 0.65]."""
+    return 0.4 + 0.25 * torch.stack([torch.sin(10 * x[:, 0] + 3 * x[:, 1]), torch.cos(8 * x[:, 1] - 4 * x[:, 2]),
+                                     torch.sin(6 * x[:, 2] + 7 * x[:, 0])], -1)
+
+
+class BallField:
+    """A fixed field: the textured ball, opaque inside."""
+
+    def __call__(self, x):
+        return torch.where(x.norm(dim=-1) < RADIUS, 400.0, 0.0), texture(x)
+
+
+def ball_term(true_cam: Camera, cam: Camera, gain, bias, cfg: AlbumConfig) -> AlbumTerm:
+    """One photo of the ball through `true_cam`, coloured `gain * texture + bias`, given to the
+    album term with the camera `cam`."""
+    v = np.random.default_rng(0).normal(size=(3000, 3))
+    canon = RADIUS * v / np.linalg.norm(v, axis=1, keepdims=True)
+    faces = ConvexHull(canon).simplices
+    posed = canon + SHIFT
+    fwd = np.broadcast_to(np.block([[np.eye(3), SHIFT[:, None]], [np.zeros((1, 3)), np.ones((1, 1))]]), (len(canon), 4, 4)).copy()
+    frags = rasterize(true_cam, torch.as_tensor(posed, dtype=torch.float32), torch.as_tensor(faces))
+    face = frags.face.reshape(-1)
+    hit = face >= 0
+    point = (frags.bary.reshape(-1, 3)[hit, :, None] * torch.as_tensor(canon[faces[face[hit].numpy()]], dtype=torch.float32)).sum(1)
+    img = torch.ones(SIZE * SIZE, 3)
+    img[hit] = (texture(point) * torch.tensor(gain) + torch.tensor(bias)).clamp(0, 1)
+    mask = hit.reshape(SIZE, SIZE).numpy().astype(np.float32)
+    src = PhotoSource(img.reshape(SIZE, SIZE, 3).numpy(), mask, cam, PosedSpace(canon, faces, posed, fwd, 0.05, 0.02), 1)
+    return AlbumTerm([PhotoEntry("p0", src, img.numpy(), mask)], [], cfg)
+
+
+def train(term: AlbumTerm, steps: int) -> None:
+    """Only the photo's parameters learn; the field is the truth."""
+    opt = torch.optim.Adam(term.params.param_groups())
+    gen = torch.Generator().manual_seed(0)
+    field = BallField()
+    for _ in range(steps):
+        terms = term.loss(field, gen)
+        loss = terms["photo"] + terms["surface"] + terms.get("appearance", 0.0) + terms.get("camera", 0.0)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+
+
+def test_colour_transform_recovers_a_known_gain_and_bias():
+    """The photo is gain * field colour + bias. The L1 terms' minimum is exact there; what can
+    move the estimate is 8-bit quantisation (0.002), the ray samples' 4 cm spacing on the texture
+    (the photometric term sees the colour a little inside the surface; the surface term does not) and the weak identity prior: 0.02 on the gain, 0.01 on the bias, is
+    several times those and far below the 0.2-0.3 departures from the identity."""
+    gain, bias = (1.3, 0.75, 1.15), (0.05, 0.08, -0.04)
+    cam = Camera.orbit(0, 0, 3.0, 40, SIZE, SIZE, target=tuple(SHIFT))
+    cfg = AlbumConfig(**SMALL, appearance=AppearanceConfig(mode="gain_bias", weight=0.001, lr=0.01))
+    term = ball_term(cam, cam, gain, bias, cfg)
+    train(term, 250)
+    assert term.params.colour_gain[0].detach().numpy() == pytest.approx(gain, abs=0.02)
+    assert term.params.colour_bias[0].detach().numpy() == pytest.approx(bias, abs=0.01)
+    # the canonical avatar knows nothing of it: the field's own colours are what render shows
+    assert term.photo_params()[0]["colour_matrix"][0][0] == pytest.approx(gain[0], abs=0.02)
+
+
+def test_affine_transform_starts_at_the_identity_and_leaves_the_field_alone():
+    cam = Camera.orbit(0, 0, 3.0, 40, SIZE, SIZE, target=tuple(SHIFT))
+    term = ball_term(cam, cam, (1, 1, 1), (0, 0, 0), AlbumConfig(appearance=AppearanceConfig(mode="affine")))
+    rgb = torch.rand(5, 3)
+    assert torch.allclose(term.params.colour(torch.zeros(5, dtype=torch.long), rgb), rgb)
+    assert float(term.params.colour_prior().detach()) == 0.0
+
+
+def test_camera_refinement_undoes_a_rotated_camera():
+    """The photo's camera is 4 degrees off around the ball's centre (the silhouette cannot tell:
+    only the texture can); refinement brings it back within half of that."""
+    true_cam = Camera.orbit(0, 0, 3.0, 40, SIZE, SIZE, target=tuple(SHIFT))
+    P = torch.eye(4)
+    P[:3, :3] = axis_angle_matrix(torch.tensor([0.0, math.radians(4.0), 0.0]))
+    P[:3, 3] = torch.as_tensor(SHIFT, dtype=torch.float32) - P[:3, :3] @ torch.as_tensor(SHIFT, dtype=torch.float32)
+    off = Camera(K=true_cam.K.clone(), w2c=true_cam.w2c @ P, width=SIZE, height=SIZE)
+    cfg = AlbumConfig(**{**SMALL, "surface_points_per_step": 1024}, appearance=AppearanceConfig(mode="off"),
+                      refine=RefineConfig(enabled=True, lr=0.003, rotation_weight=0.01, translation_weight=0.01))
+    term = ball_term(true_cam, off, (1, 1, 1), (0, 0, 0), cfg)
+    before = rotation_angle_deg(off.w2c[:3, :3].double().numpy(), true_cam.w2c[:3, :3].double().numpy())
+    train(term, 120)
+    row = term.photo_params()[0]
+    after = rotation_angle_deg(np.array(row["w2c"])[:3, :3], true_cam.w2c[:3, :3].double().numpy())
+    assert before == pytest.approx(4.0, abs=0.01) and after < before / 2, (before, after, row["rotation_deg"])
+    assert row["rotation_deg"] > 2.0
