@@ -170,7 +170,9 @@ class AlbumTerm:
             canonical, rgb, posed = src.surface(n, generator)
             if self.cfg.refine.enabled:
                 rgb = src.colour_at(self.params.project(i, src.camera, posed))
-            pts.append(canonical), target.append(rgb), photo.append(torch.full((n,), i, dtype=torch.long))
+            pts.append(canonical)
+            target.append(rgb)
+            photo.append(torch.full((n,), i, dtype=torch.long))
         if not pts:
             return None
         colour = self.params.colour(torch.cat(photo), field_fn(torch.cat(pts))[1].float())

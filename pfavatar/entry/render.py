@@ -68,9 +68,11 @@ def main(argv=None):
     held_out = load_holdout_inputs(src, Path(args.bodyfit), Path(args.prep), body) if cfg.evaluate else []
     refined = [r for r in json.loads((src / "photo_params.json").read_text()) if "w2c" in r]
     synthetic = Path(args.album).parent if (Path(args.album).parent / "gt" / "photos.json").is_file() else None
-    inits = {}  # the untextured starting bodies: the fitted one and the configured one
+    inits = {}  # the untextured starting bodies: the fitted one (GT views and held-out photos) and the configured one (GT views)
     if cfg.evaluate_body_init and (gt_folder is not None or held_out):
-        inits = {key: untextured(nerf_cfg, b, occupancy.cfg) for key, b in (("body_init", body), ("configured_body_init", build_body(body_cfg)))}
+        inits["body_init"] = untextured(nerf_cfg, body, occupancy.cfg)
+    if cfg.evaluate_body_init and gt_folder is not None:
+        inits["configured_body_init"] = untextured(nerf_cfg, build_body(body_cfg), occupancy.cfg)
     with atomic_dir(args.out) as tmp:
         for name in ("avatar.safetensors", "avatar.json", "loss_curves.png", "album_report.json", "photo_params.json", "history.json"):
             shutil.copy2(src / name, tmp / name)
