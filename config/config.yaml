@@ -415,8 +415,8 @@ render:                     # the finished avatar -> avatar/<subject>/ (turntabl
   turntable: true           # write turntable.mp4
   mesh: true                # write avatar.glb
   rigged: true              # write avatar_rigged.glb: the mesh skinned to the body's skeleton (glTF skin), the walk cycle as its animation
-  evaluate: true            # evaluation.json against a synthetic album's GT views
-  evaluate_body_init: true  # also score the body-only initialisation, for comparison
+  evaluate: true            # evaluation.json: against a synthetic album's GT views, and `holdout` on the photos BoothAvatar held out (boothavatar.album.holdout; any album; LPIPS with evaluate.lpips_path)
+  evaluate_body_init: true  # also score the body-only initialisation on both, for comparison
 
 tryon:                      # text-guided try-on -> tryon/<subject>/<edit>/ (like avatar/<subject>/): continue distilling boothavatar/<subject> with an edit prompt inside one outfit region; SDS, cameras, L_geo and the negative prompt come from boothavatar
   edits:                    # edit name (the folder) -> prompt ({edit} in prompt_template) and region: upper_body | lower_body | shoes | hair

@@ -37,8 +37,8 @@ class RenderOutputsConfig:
     turntable: bool = True  # write turntable.mp4
     mesh: bool = True  # write avatar.glb (marching cubes with vertex colours)
     rigged: bool = True  # also write avatar_rigged.glb: that mesh skinned to the body's skeleton, with the walk cycle as its animation
-    evaluate: bool = True  # evaluation.json against the album's GT views (synthetic albums)
-    evaluate_body_init: bool = True  # also score the body-only initialisation (the untrained field), for comparison
+    evaluate: bool = True  # evaluation.json: against the album's GT views (synthetic albums) and on the photos BoothAvatar held out (any album)
+    evaluate_body_init: bool = True  # also score the body-only initialisation (the untrained field) on both, for comparison
 
     def __post_init__(self):
         if self.rigged and not self.mesh:
