@@ -42,8 +42,8 @@ class RenderOutputsConfig:
     texture_size: Annotated[int, Interval(ge=64, le=8192)] = 1024  # side of the baked texture atlas (px)
     texture_faces: Annotated[int, Ge(0)] = 20000  # the exported mesh is decimated to about this many faces before UV unwrapping (0: keep all)
     page: bool = True  # write index.html: the offline page (viewer of the rigged avatar, views, figures, files; needs `make setup`'s npm packages)
-    evaluate: bool = True  # evaluation.json against the album's GT views (synthetic albums)
-    evaluate_body_init: bool = True  # also score the body-only initialisation (the untrained field), for comparison
+    evaluate: bool = True  # evaluation.json: against the album's GT views (synthetic albums) and on the photos BoothAvatar held out (any album)
+    evaluate_body_init: bool = True  # also score the body-only initialisation (the untrained field) on both, for comparison
 
     def __post_init__(self):
         if self.rigged and not self.mesh:

@@ -1,7 +1,9 @@
 """Benchmark tables over a set of subjects: avatar quality, body-fit accuracy and wall time per stage.
 
 One row per subject from what the workflow already wrote under results/: the avatar's and
-the body-only baseline's scores (avatar/<s>/evaluation.json), the album fit's accuracy
+the body-only baseline's scores (avatar/<s>/evaluation.json: on the GT views, and `holdout_*`
+on the album photos BoothAvatar never trained on, inside their person masks; `refined_*`: the fit
+after BoothAvatar refined its cameras), the album fit's accuracy
 against the synthetic ground truth (bodyfit/<s>/fit_accuracy.json) and Snakemake's
 benchmark files (benchmarks/<rule>/<s>.tsv, column `s`). A figure that is missing is None
 ("n/a" in the tables), never a guess: a stage time with no benchmark file, a total with a
@@ -30,6 +32,10 @@ FIGURES: dict[str, tuple[str, tuple[str, ...], str]] = {
     "body_psnr": ("{render}/evaluation.json", ("body_init", "mean", "psnr"), "{:.2f}"),
     "body_psnr_union": ("{render}/evaluation.json", ("body_init", "mean", "psnr_union"), "{:.2f}"),
     "body_mask_iou": ("{render}/evaluation.json", ("body_init", "mean", "mask_iou"), "{:.3f}"),
+    "holdout_psnr": ("{render}/evaluation.json", ("holdout", "avatar", "mean", "psnr"), "{:.2f}"),
+    "holdout_ssim": ("{render}/evaluation.json", ("holdout", "avatar", "mean", "ssim"), "{:.3f}"),
+    "holdout_lpips": ("{render}/evaluation.json", ("holdout", "avatar", "mean", "lpips"), "{:.3f}"),
+    "holdout_body_psnr": ("{render}/evaluation.json", ("holdout", "body_init", "mean", "psnr"), "{:.2f}"),
     "pa_mpjpe_mm": ("{bodyfit}/fit_accuracy.json", ("mean", "pa_mpjpe_mm"), "{:.1f}"),
     "mpjpe_mm": ("{bodyfit}/fit_accuracy.json", ("mean", "mpjpe_mm"), "{:.1f}"),
     "rotation_error_deg": ("{bodyfit}/fit_accuracy.json", ("mean", "rotation_error_deg"), "{:.1f}"),
@@ -38,6 +44,8 @@ FIGURES: dict[str, tuple[str, tuple[str, ...], str]] = {
     "shape_vertex_error_scaled_mm": ("{bodyfit}/fit_accuracy.json", ("mean", "shape_vertex_error_scaled_mm"), "{:.1f}"),
     "height_ratio": ("{bodyfit}/fit_accuracy.json", ("mean", "height_ratio"), "{:.3f}"),
     "fit_silhouette_iou": ("{bodyfit}/fit_accuracy.json", ("mean", "silhouette_iou"), "{:.3f}"),
+    "refined_pa_mpjpe_mm": ("{render}/evaluation.json", ("fit_refined", "mean", "pa_mpjpe_mm"), "{:.1f}"),
+    "refined_rotation_error_deg": ("{render}/evaluation.json", ("fit_refined", "mean", "rotation_error_deg"), "{:.1f}"),
 }
 # column -> (figure, minus figure): the avatar's gain over the untextured fitted body it starts from
 GAINS = {"gain_psnr": ("psnr", "body_psnr"), "gain_psnr_union": ("psnr_union", "body_psnr_union")}
@@ -149,6 +157,7 @@ def to_markdown(rows: list[Row], title: str) -> str:
     lines = [f"# {title}", "",
              "Scores against the synthetic ground truth (avatar: 4 canonical GT views, full image, union of masks "
              "and PuzzleAvatar's protocol; body fit: album photos); gain = avatar minus its untextured fitted body; "
+             "holdout_*: held-out album photos inside their person masks (no ground truth needed); "
              "wall time per stage in seconds. n/a = not available."]
     for track in dict.fromkeys(r["track"] for r in rows):
         if track:
