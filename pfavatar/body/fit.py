@@ -499,10 +499,10 @@ def _choose_facing(rig: "_Rig", photos: list[PhotoInput], losses: torch.Tensor, 
     hypotheses within `hypothesis_margin` of it paint colours that clearly agree better with the
     other photos' (`pfavatar.body.facing`). The detector's own left and right are trusted
     unless swapping them fits the keypoints better by that margin, or the colours say so."""
-    given, swapped = losses[:, :S].min(1), losses[:, S:].min(1) if losses.shape[1] > S else None
     best = losses[:, :S].argmin(1)
-    if swapped is not None:
-        best = torch.where(swapped * (1 + cfg.hypothesis_margin) < given, S + losses[:, S:].argmin(1), best)
+    if losses.shape[1] > S:
+        swapped_fits = losses[:, S:].amin(1) * (1 + cfg.hypothesis_margin) < losses[:, :S].amin(1)
+        best = torch.where(swapped_fits, S + losses[:, S:].argmin(1), best)
     if not _coloured(photos):
         return best
     candidates, index = [], []

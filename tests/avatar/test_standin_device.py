@@ -123,7 +123,7 @@ def test_every_stage_runs_on_the_accelerator(body, small_nerf, album, tmp_path, 
         cams = protocol_cameras(avatar_body, 16, None)
         files = dev_dir / "files"
         files.mkdir()
-        views = write_avatar_files(files, field, occupancy, cams, RenderOutputsConfig(view_size=16), nerf_out, avatar_body)
+        views = write_avatar_files(files, field, occupancy, cams, RenderOutputsConfig(view_size=16), nerf_out, avatar_body, "standin")
         assert len(views) == 4 and (files / "turntable.mp4").is_file() and (files / "avatar_rigged.glb").is_file()
 
         # try-on: two steps of a region edit
