@@ -13,5 +13,5 @@ def test_scores_count_only_the_person_mask():
     pred = np.where(mask[..., None], photo + 0.1, 1.0).astype(np.float32)  # 0.1 off on the person, anything off it
     s = masked_scores(pred, photo, mask)
     assert s["psnr"] == pytest.approx(20.0, abs=1e-3) and s["lpips"] is None
-    perfect = masked_scores(np.where(mask[..., None], photo, 1.0), photo, mask)
-    assert perfect["psnr"] == float("inf") and perfect["ssim"] > s["ssim"]
+    perfect = masked_scores(photo, photo, mask)
+    assert perfect["psnr"] == float("inf") and perfect["ssim"] == pytest.approx(1.0) and s["ssim"] < 0.95
