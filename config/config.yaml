@@ -417,6 +417,7 @@ render:                     # the finished avatar -> avatar/<subject>/ (turntabl
   rigged: true              # write avatar_rigged.glb: the mesh skinned to the body's skeleton (glTF skin), the walk cycle as its animation
   evaluate: true            # evaluation.json: against a synthetic album's GT views, and `holdout` on the photos BoothAvatar held out (boothavatar.album.holdout; any album; LPIPS with evaluate.lpips_path)
   evaluate_body_init: true  # also score the body-only initialisation on both, for comparison
+  holdout_size: 256         # longer side (px) at which the held-out photos are rendered and scored (0 = the album term's resolution; posed rendering is slow on a CPU)
 
 tryon:                      # text-guided try-on -> tryon/<subject>/<edit>/ (like avatar/<subject>/): continue distilling boothavatar/<subject> with an edit prompt inside one outfit region; SDS, cameras, L_geo and the negative prompt come from boothavatar
   edits:                    # edit name (the folder) -> prompt ({edit} in prompt_template) and region: upper_body | lower_body | shoes | hair

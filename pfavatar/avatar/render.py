@@ -21,6 +21,7 @@ from pfavatar.avatar.trainer import render_cameras
 from pfavatar.body.camera import Camera
 from pfavatar.body.config import body_model
 from pfavatar.body.model import CanonicalPose
+from pfavatar.config import NonNegativeInt
 from pfavatar.io.atomic import write_json
 from pfavatar.nerf.checkpoint import load_field
 from pfavatar.nerf.export import extract_mesh, write_glb, write_turntable
@@ -39,6 +40,7 @@ class RenderOutputsConfig:
     rigged: bool = True  # also write avatar_rigged.glb: that mesh skinned to the body's skeleton, with the walk cycle as its animation
     evaluate: bool = True  # evaluation.json: against the album's GT views (synthetic albums) and on the photos BoothAvatar held out (any album)
     evaluate_body_init: bool = True  # also score the body-only initialisation (the untrained field) on both, for comparison
+    holdout_size: NonNegativeInt = 256  # longer side (px) at which the held-out photos are rendered and scored (0 = the album term's resolution; posed rendering is slow)
 
     def __post_init__(self):
         if self.rigged and not self.mesh:

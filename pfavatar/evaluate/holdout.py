@@ -35,14 +35,17 @@ def masked_scores(pred: np.ndarray, photo: np.ndarray, mask: np.ndarray, lpips: 
             "lpips": float(lpips_map(lpips, pred, photo)[mask].mean()) if lpips is not None else None}
 
 
-def held_out_photos(album_report: list[dict], fit: dict, samples: dict, data_root: Path, body) -> list[dict]:
-    """{"id", "image", "mask" (bool), "pose", "camera"} of each photo BoothAvatar held out, at the
-    resolution the album term used (album_report.json rows), with its fitted pose and camera (fit.json)."""
+def held_out_photos(album_report: list[dict], fit: dict, samples: dict, data_root: Path, body, size: int = 0) -> list[dict]:
+    """{"id", "image", "mask" (bool), "pose", "camera"} of each photo BoothAvatar held out, at
+    longer side `size` (0: the album term's resolution, from album_report.json), with its fitted
+    pose and camera (fit.json)."""
     fits = {p["id"]: p for p in fit["photos"]}
     paths = {s["id"]: s for s in samples["samples"]}
     out = []
     for row in (r for r in album_report if r.get("holdout")):
         W, H = int(row["width"]), int(row["height"])
+        if size:
+            W, H = max(8, round(W * size / max(W, H))), max(8, round(H * size / max(W, H)))
         s, pf = paths[row["id"]], fits[row["id"]]
         out.append({"id": row["id"], "image": read_image(data_root / s["image"], "rgb", (W, H)),
                     "mask": read_image(data_root / s["mask"], "gray", (W, H)) > 0.5,
@@ -61,9 +64,9 @@ def holdout_scores(avatar: Avatar, photos: list[dict], render_cfg, lpips: LpipsV
     return {"photos": rows, "mean": mean}
 
 
-def load_holdout_inputs(avatar_dir: Path, bodyfit_dir: Path, prep_dir: Path, body) -> list[dict]:
+def load_holdout_inputs(avatar_dir: Path, bodyfit_dir: Path, prep_dir: Path, body, size: int = 0) -> list[dict]:
     """The held-out photos of a BoothAvatar output (`avatar_dir`), from the stage outputs the render stage reads."""
     report = json.loads((Path(avatar_dir) / "album_report.json").read_text())
     fit = json.loads((Path(bodyfit_dir) / "fit.json").read_text())
     samples = json.loads((Path(prep_dir) / "samples.json").read_text())
-    return held_out_photos(report, fit, samples, Path(prep_dir).parent.parent, body)
+    return held_out_photos(report, fit, samples, Path(prep_dir).parent.parent, body, size)
