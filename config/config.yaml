@@ -253,11 +253,11 @@ nerf:                       # the avatar's Instant-NGP field, occupancy grid, re
       log2_table_size: 17       # entries per level = 2**this (Instant-NGP uses 19; 17 keeps CPU Adam fast)
       base_resolution: 16       # grid resolution of the coarsest level (over the longest bbox side)
       max_resolution: 1024      # grid resolution of the finest level (1024 over ~2 m: ~2 mm cells)
-      backend: auto             # auto: tiny-cuda-nn on CUDA when importable, else pure torch; or torch / tcnn
+      backend: auto             # auto: tiny-cuda-nn on CUDA when importable (envs/requirements-cuda.txt), else pure torch; or torch / tcnn (an error without both)
     hidden_dim: 64              # width of the density and colour MLPs
     geo_feature_dim: 15         # features passed from the density MLP to the colour MLP
     density_activation: trunc_exp  # raw + prior bias -> density: trunc_exp or softplus
-    precision: fp32         # the MLPs' compute: fp32 | bf16 | fp16 (autocast; weights, Adam state and densities stay fp32; fp16 on CUDA only). bf16 is the fast choice on a recent GPU
+    precision: fp32             # the MLPs' compute: fp32 | bf16 | fp16 (autocast; weights, Adam state and densities stay fp32; fp16 on CUDA only). bf16 is the fast choice on a recent GPU
     mesh_prior:
       sigma_inside: 100.0       # density (1/m) inside the body mesh at initialization: ~opaque through 5 cm
       shell_width: 0.01         # metres: width of the smooth sigmoid shell around the mesh surface

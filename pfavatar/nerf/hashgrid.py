@@ -102,13 +102,10 @@ class HashGrid(nn.Module):
     # ---- tiny-cuda-nn path (CUDA only, optional) ----
     def _use_tcnn(self, x: torch.Tensor) -> bool:
         backend = self.cfg.backend
-        if backend == "torch" or not x.is_cuda:
-            return False
-        if _tcnn is None:
-            if backend == "tcnn":
-                raise RuntimeError("hash_grid.backend is 'tcnn' but tinycudann cannot be imported")
-            return False
-        return True
+        if backend == "tcnn" and (_tcnn is None or not x.is_cuda):  # asked for: never a silent fallback
+            why = "tinycudann cannot be imported (envs/requirements-cuda.txt)" if _tcnn is None else f"the field is on {x.device}"
+            raise RuntimeError(f"nerf.field.hash_grid.backend is 'tcnn' but {why}")
+        return backend != "torch" and x.is_cuda and _tcnn is not None
 
     def _forward_tcnn(self, x: torch.Tensor) -> torch.Tensor:
         """Same encoding through tiny-cuda-nn, reading our table as its (identically laid out) params.

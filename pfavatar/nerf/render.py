@@ -113,14 +113,21 @@ def _render_chunk(field, occupancy, o, d, cfg: RenderConfig, generator, normals:
     R = o.shape[0]
     dev = o.device
     t0, t1, hit = ray_aabb(o, d, field.bbox_min.to(dev), field.bbox_max.to(dev))
+    if generator is not None:  # one draw per ray on every device: the same numbers everywhere
+        jitter = torch.rand(R, generator=generator).to(dev)
+    else:
+        jitter = torch.full((R,), 0.5, device=dev)
+    rays = None
+    if dev.type == "cpu":  # reading the device costs nothing here: march only the rays that hit the box, as far as the longest
+        rays = hit.nonzero(as_tuple=True)[0]
+        if rays.numel() == 0:
+            return _empty(R, dev, normals)
+        o, d, t0, t1, hit, jitter = o[rays], d[rays], t0[rays], t1[rays], hit[rays], jitter[rays]
+        steps = None
     dt = cfg.step_size
     if steps is None:  # sized from the rays: reads the device once
         steps = int(math.ceil(float((t1 - t0).clamp(min=0).max()) / dt))
     S = max(1, min(cfg.max_steps, steps))
-    if generator is not None:
-        jitter = torch.rand(R, generator=generator).to(dev)
-    else:
-        jitter = torch.full((R,), 0.5, device=dev)
     t = t0[:, None] + (torch.arange(S, device=dev)[None, :] + jitter[:, None]) * dt
     valid = (t < t1[:, None]) & hit[:, None]
     pts = o[:, None, :] + t[..., None] * d[:, None, :]
@@ -144,7 +151,11 @@ def _render_chunk(field, occupancy, o, d, cfg: RenderConfig, generator, normals:
         stats["evaluated"] += r.numel()
     stats["kept"] += r.numel()
     nrm = field.normals(pts[r, s], create_graph=train) if normals else None
-    return _composite(r, s, sigma, rgb, t, dt, R, S, nrm)
+    comp = _composite(r, s, sigma, rgb, t, dt, len(o), S, nrm)
+    if rays is None:
+        return comp
+    full = _empty(R, dev, normals)
+    return {k: full[k].to(v.dtype).index_put((rays,), v) for k, v in comp.items()}
 
 
 def _empty(R: int, dev, normals: bool) -> dict:

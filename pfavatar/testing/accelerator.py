@@ -101,6 +101,14 @@ class _Constructors(TorchFunctionMode):
         return func(*args, **kwargs)
 
 
+def _involves_standin(args, kwargs) -> bool:
+    """A cheap scan (tensors at the top level or in a list, the device keyword) for the mode's fast path."""
+    for a in (*args, *kwargs.values()):
+        if isinstance(a, StandinTensor) or (isinstance(a, (list, tuple)) and any(isinstance(x, StandinTensor) for x in a)):
+            return True
+    return kwargs.get("device") is not None and _is_standin_device(kwargs["device"])
+
+
 def _is_standin_device(x) -> bool:
     return isinstance(x, (torch.device, str)) and torch.device(x).type == NAME
 
@@ -129,7 +137,10 @@ class StandinAccelerator(TorchDispatchMode):
         return self._constructors.__exit__(*exc)
 
     def __torch_dispatch__(self, func, types, args=(), kwargs=None):
-        return self.run(func, args, kwargs or {})
+        kwargs = kwargs or {}
+        if not _involves_standin(args, kwargs):  # plain CPU work: run as is (the mode sees every op)
+            return func(*args, **kwargs)
+        return self.run(func, args, kwargs)
 
     # ---- one op ----
     def run(self, func, args, kwargs):

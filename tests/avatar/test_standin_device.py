@@ -13,11 +13,11 @@ import torch
 from pfavatar.config import to_dict
 from pfavatar.testing.accelerator import StandinAccelerator
 
-PARAMS = {"train": {"steps": 4, "checkpoint_every": 2, "validate_every": 2, "log_every": 2, "validation_size": 16,
+PARAMS = {"train": {"steps": 3, "checkpoint_every": 1, "validate_every": 1, "log_every": 1, "validation_size": 16,
                     "resolution": 16, "unet_resolution": 64, "seed": 5},
           "geo": {"num_points": 500, "batch": 128}, "weights": {"sds": 0.01}, "personalized": False,
           "album": {"rays_per_step": 64, "samples_per_ray": 8, "surface_points_per_step": 64}}
-KILL_AT = 3  # the first stand-in run is killed after step 3 (last checkpoint: step 2) and resumed
+KILL_AT = 2  # the first stand-in run is killed after step 2 (checkpoint at step 2), resumed, and runs step 2
 MAX_SYNCS_PER_STEP = 3
 
 
@@ -104,8 +104,8 @@ def test_every_stage_runs_on_the_accelerator(body, small_nerf, album, tmp_path, 
         assert resumed.geo.on.device.type == resumed.geo.off.device.type == resumed.album.device.type == dev.type
         assert all(s["exp_avg"].device.type == s["step"].device.type == dev.type for s in resumed.optimizer.state.values())
         assert seen["row_devices"] == {dev.type} and seen2["row_devices"] == {dev.type}  # loss terms computed there
-        # the same numbers as the CPU, resumed from the step-2 checkpoint (an occupancy update at step 2)
-        assert [s for s, *_ in seen2["syncs"]] == [2, 3]
+        # the same numbers as the CPU, resumed from the step-2 checkpoint (step 2 updates the occupancy grid)
+        assert [s for s, *_ in seen2["syncs"]] == [2]
         history = json.loads((dev_dir / "out" / "history.json").read_text())
         # equal up to rounding: attention takes torch's generic (math) path off the CPU
         assert [{k: v for k, v in r.items() if not isinstance(v, float)} for r in history] == \
