@@ -48,9 +48,13 @@ def register() -> torch.device:
     if current != NAME:
         if current != "privateuseone":
             raise RuntimeError(f"the PrivateUse1 backend is already registered as {current!r}")
-        from torch.utils.backend_registration import _setup_privateuseone_for_python_backend
+        from torch.utils.backend_registration import _DummyBackendModule, _setup_privateuseone_for_python_backend
 
-        _setup_privateuseone_for_python_backend(NAME)
+        class Module(_DummyBackendModule):  # torch.standin: what torch asks of a device module
+            def get_amp_supported_dtype(self):  # autocast contexts (gradient checkpointing opens one per device)
+                return [torch.bfloat16, torch.float16]
+
+        _setup_privateuseone_for_python_backend(NAME, backend_module=Module())
     return torch.device(NAME, 0)
 
 

@@ -20,6 +20,9 @@ class PixelGuidance:
     """The part of GuidanceModel's interface the BoothAvatar trainer uses, in pixel space: images
     are their own latents, with SD's noise schedule."""
 
+    device = torch.device("cpu")
+    latent_scale = 1  # image pixels per latent pixel
+
     def __init__(self, alphas_cumprod: torch.Tensor):
         self.alphas_cumprod = alphas_cumprod
         self.num_train_timesteps = len(alphas_cumprod)
