@@ -48,9 +48,13 @@ def register() -> torch.device:
     if current != NAME:
         if current != "privateuseone":
             raise RuntimeError(f"the PrivateUse1 backend is already registered as {current!r}")
-        from torch.utils.backend_registration import _setup_privateuseone_for_python_backend
+        from torch.utils.backend_registration import _DummyBackendModule, _setup_privateuseone_for_python_backend
 
-        _setup_privateuseone_for_python_backend(NAME)
+        class Module(_DummyBackendModule):  # torch.standin: what torch asks of a device module
+            def get_amp_supported_dtype(self):  # autocast contexts (gradient checkpointing opens one per device)
+                return [torch.bfloat16, torch.float16]
+
+        _setup_privateuseone_for_python_backend(NAME, backend_module=Module())
     return torch.device(NAME, 0)
 
 
@@ -101,6 +105,14 @@ class _Constructors(TorchFunctionMode):
         return func(*args, **kwargs)
 
 
+def _involves_standin(args, kwargs) -> bool:
+    """A cheap scan (tensors at the top level or in a list, the device keyword) for the mode's fast path."""
+    for a in (*args, *kwargs.values()):
+        if isinstance(a, StandinTensor) or (isinstance(a, (list, tuple)) and any(isinstance(x, StandinTensor) for x in a)):
+            return True
+    return kwargs.get("device") is not None and _is_standin_device(kwargs["device"])
+
+
 def _is_standin_device(x) -> bool:
     return isinstance(x, (torch.device, str)) and torch.device(x).type == NAME
 
@@ -129,7 +141,10 @@ class StandinAccelerator(TorchDispatchMode):
         return self._constructors.__exit__(*exc)
 
     def __torch_dispatch__(self, func, types, args=(), kwargs=None):
-        return self.run(func, args, kwargs or {})
+        kwargs = kwargs or {}
+        if not _involves_standin(args, kwargs):  # plain CPU work: run as is (the mode sees every op)
+            return func(*args, **kwargs)
+        return self.run(func, args, kwargs)
 
     # ---- one op ----
     def run(self, func, args, kwargs):
