@@ -59,12 +59,23 @@ def unwrap(vertices: np.ndarray, faces: np.ndarray, size: int, padding: int = 2)
     return np.asarray(vmapping, np.int64), np.asarray(indices, np.uint32), np.asarray(uv, np.float32)
 
 
-def bake(field, vertices: np.ndarray, faces: np.ndarray, *, size: int, max_faces: int, inset: float) -> TexturedMesh:
-    """The textured mesh of an (outward-wound) avatar mesh: decimated, unwrapped, baked from `field`."""
+def _clean(vertices: np.ndarray, faces: np.ndarray):
+    """Without zero-area faces and the vertices they alone used (decimation leaves some), with unit
+    vertex normals (glTF requires them)."""
     import trimesh
 
-    v, f = decimate(vertices, faces, max_faces)
-    normals = np.asarray(trimesh.Trimesh(v, f, process=False).vertex_normals, np.float32)
+    mesh = trimesh.Trimesh(vertices, faces, process=False)
+    mesh.update_faces(mesh.nondegenerate_faces())
+    mesh.remove_unreferenced_vertices()
+    normals = np.asarray(mesh.vertex_normals, np.float64)
+    length = np.linalg.norm(normals, axis=1, keepdims=True)
+    normals = np.where(length > 1e-8, normals / np.maximum(length, 1e-8), [0.0, 1.0, 0.0])
+    return np.asarray(mesh.vertices, np.float32), np.asarray(mesh.faces, np.int64), normals.astype(np.float32)
+
+
+def bake(field, vertices: np.ndarray, faces: np.ndarray, *, size: int, max_faces: int, inset: float) -> TexturedMesh:
+    """The textured mesh of an (outward-wound) avatar mesh: decimated, unwrapped, baked from `field`."""
+    v, f, normals = _clean(*decimate(vertices, faces, max_faces))
     vmap, tri, uv = unwrap(v, f, size)
     v, normals = v[vmap], normals[vmap]
     frags = rasterize_2d(torch.from_numpy(uv * size), torch.ones(len(uv)), torch.from_numpy(tri.astype(np.int64)), size, size)

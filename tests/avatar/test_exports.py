@@ -26,6 +26,7 @@ def baked():
 def test_texture_matches_the_fields_own_renders(baked):
     field, mesh = baked
     assert len(mesh.faces) <= 5100 and mesh.uv.min() >= 0 and mesh.uv.max() <= 1
+    assert np.abs(np.linalg.norm(mesh.normals, axis=1) - 1).max() < 1e-5  # glTF wants unit normals
     occupancy = OccupancyGrid(OccupancyConfig(resolution=48, threshold=0.1, dilation=2), field=field)
     occupancy.fill_from_field(field, samples_per_cell=1, generator=torch.Generator().manual_seed(0))
     cams = gt_cameras(96)
