@@ -152,7 +152,6 @@ def synthetic_album(plan: Plan, work: Path):
     BoothAvatar step costs the same for any album size."""
     from pfavatar.body.anny_model import AnnyModel
     from pfavatar.body.fit import AlbumFit
-    from pfavatar.synth.config import SynthConfig
     from pfavatar.synth.generator import album_samples, generate, ground_truth_fit
 
     root = work / "results"

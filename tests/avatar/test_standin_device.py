@@ -8,7 +8,6 @@ import json
 from dataclasses import replace
 
 import pytest
-import torch
 
 from pfavatar.config import to_dict
 from pfavatar.testing.accelerator import StandinAccelerator
