@@ -50,7 +50,7 @@ class PathsConfig:
 class BenchConfig:
     sets: dict[str, tuple[str, ...]] = field(default_factory=dict)  # benchmark set name -> its subjects (each under subjects:)
     variants: tuple[str, ...] = ()  # the variants tables/<set> runs, in table order (each under variants:); () = all
-    tracks: tuple[str, ...] = ("blind", "height", "gt_body")  # the variants bench/<set> and tables/<set> give a row group each: what the body fit is given
+    tracks: tuple[str, ...] = ()  # the variants bench/<set> and tables/<set> give a row group each (what the body fit is given); () = the default run only
 
 
 def bench_config(config: dict) -> BenchConfig:

@@ -264,9 +264,10 @@ def bench_subjects(wildcards):
 
 
 def bench_routes(wildcards):
-    """{track: {subject: {stage: output folder}}} of a benchmark set (config `bench.tracks`)."""
-    return {t: {s: {st: variant_plan.stage_path(config, st, s, t) for st in variant_plan.STAGES}
-                for s in bench_subjects(wildcards)} for t in settings.bench_config(config).tracks}
+    """{track: {subject: {stage: output folder}}} of a benchmark set (config `bench.tracks`; none:
+    one unnamed track, the default run)."""
+    return {t or "": {s: {st: variant_plan.stage_path(config, st, s, t) for st in variant_plan.STAGES}
+                      for s in bench_subjects(wildcards)} for t in settings.bench_config(config).tracks or (None,)}
 
 
 def bench_inputs(wildcards):

@@ -50,7 +50,7 @@ def tables(tmp_path):
     results = tmp_path / "results"
     _micro(results)
     out = results / "tables" / "micro"
-    entry.main(["--set", "micro", "--subjects", json.dumps(SUBJECTS), "--variants", json.dumps(["full", "no_geo"]),
+    entry.main(["--set", "micro", "--subjects", json.dumps(SUBJECTS), "--variants", json.dumps(["full", "no_geo"]), "--tracks", json.dumps(["full"]),
                 "--backends", json.dumps({"a": "tiny", "b": "tiny"}), "--runs", "[18, 24]", "--results", str(results), "--out", str(out)])
     return out
 
@@ -88,4 +88,11 @@ def test_tables_formats_captions_and_timing(tables):
     assert timing["full"]["added"] == "0.0"
     tmd = (tables / "timing.md").read_text()
     assert "20.5 (default run)" in tmd and "18 with sharing, 24 without" in tmd
-    assert (tables / "tables.md").read_text().count("## Table") == 4
+    assert (tables / "tables.md").read_text().count("## Table") == 5
+
+
+def test_tracks_table_sets_avatar_and_untextured_body_beside_the_known_body_rows(tables):
+    t5 = _rows(tables / "table5.csv")
+    assert [r for r in t5 if t5[r]["source"] == "ours"] == ["full: avatar", "full: untextured body"]
+    assert float(t5["full: avatar"]["psnr"]) == pytest.approx(20.5) and float(t5["full: untextured body"]["psnr"]) == 15.0
+    assert float(t5["PFAvatar (paper)"]["psnr"]) == 27.576 and "known-body" in (tables / "table5.md").read_text()

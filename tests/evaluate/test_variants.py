@@ -12,11 +12,13 @@ from pfavatar.errors import ConfigError
 from support import ROOT, run_snakemake
 
 CONFIG = load_yaml(ROOT / "config/config.yaml")
-ALL = ("full", "no_head_data", "dreambooth", "vanilla_sds", "no_geo", "single_resolution", "no_album")
+ALL = ("full", "no_head_data", "dreambooth", "vanilla_sds", "no_geo", "single_resolution", "no_album")  # the ablations
+TRACKS = ("blind", "height", "gt_body", "oracle")  # what the body fit is given
 
 
 def test_variant_overlays_apply_last_with_per_profile_settings():
-    assert settings.variant_names(CONFIG) == ALL
+    assert settings.variant_names(CONFIG) == ALL + TRACKS
+    assert settings.table_variants(CONFIG) == ALL + ("blind", "height", "gt_body")  # the ablations, then bench.tracks
     assert settings.stage_dict(CONFIG, "boothavatar", "demo", "single_resolution")["train"]["resolution"] == 64  # demo profile
     bare = {**CONFIG, "subjects": {**CONFIG["subjects"], "plain": {"class_word": "man"}}}
     assert settings.stage_dict(bare, "boothavatar", "plain", "single_resolution")["train"]["resolution"] == 512
@@ -31,7 +33,7 @@ def test_variant_overlays_apply_last_with_per_profile_settings():
 ])
 def test_bad_variants_name_the_key(overlay, message):
     with pytest.raises(ConfigError, match=re.escape(message)):
-        settings.validate({**CONFIG, "variants": {"bad": overlay}})
+        settings.validate({**CONFIG, "variants": {"bad": overlay}, "bench": {**CONFIG["bench"], "variants": [], "tracks": []}})
 
 
 def test_routes_share_what_a_variant_leaves_alone():
@@ -58,6 +60,7 @@ def test_tables_demo_dry_run_shares_upstream_stages(tmp_path):
     assert all(stats[r] == 1 for r in once), stats
     assert stats["priors"] == 2  # the ControlNet prior set and DreamBooth's class-prompt set
     assert stats["controlbooth_variant"] == 2 and stats["evaluate_samples_variant"] == 2  # no_head_data, dreambooth
-    assert stats["boothavatar_variant"] == stats["render_variant"] == stats["evaluate_avatar_variant"] == 6
-    assert stats["variant"] == 7
-    assert "bodyfit_variant" not in stats
+    # 6 ablations change BoothAvatar; the height and gt_body tracks refit the body (blind is the default run)
+    assert stats["boothavatar_variant"] == stats["render_variant"] == stats["evaluate_avatar_variant"] == 6 + 2
+    assert stats["variant"] == 7 + 3
+    assert stats["bodyfit_variant"] == 2
