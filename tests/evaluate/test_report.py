@@ -20,7 +20,7 @@ REPORTED = {"prep/demo": ["contact_sheet.png"], "controlbooth/demo": ["samples.p
 def test_report_of_a_micro_tables_run(tmp_path):
     results = tmp_path / "results"
     cfg = tmp_path / "micro.yaml"
-    cfg.write_text(yaml.safe_dump({"bench": {"sets": {"micro": ["demo"]}, "variants": ["full", "no_geo"]}}))
+    cfg.write_text(yaml.safe_dump({"bench": {"sets": {"micro": ["demo"]}, "variants": ["full", "no_geo"], "tracks": []}}))
     summary = run_snakemake(results, ["tables/micro"], flags=("--summary",), configfiles=(cfg,)).stdout
     outputs = re.findall(r"^(\S+)\t\S+\t(\w+)\t", summary, re.M)
     rules = [rule for _, rule in outputs]
