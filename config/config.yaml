@@ -343,6 +343,9 @@ boothavatar:                # stage 2: distil the canonical NeRF avatar -> booth
       given: nothing        # nothing | stature | shape: what a synthetic album's ground truth gives a fitted run (its stature to the cm, or its whole body shape); refused for real albums
       fov_deg: 50.0         # vertical field of view assumed for the photos (degrees)
       yaw_starts: 4         # facing hypotheses tried per photo
+      mirror_hypotheses: true  # also try each photo's keypoints with left and right swapped (detectors often swap them on back views)
+      hypothesis_margin: 0.5   # hypotheses whose keypoint loss is within this fraction of the best are decided by the album's colours on the shared body
+      max_colour_disagreement: 2.0  # photos whose colours disagree with the other photos' by more than this x the album's median are dropped
       global_iters: 60      # Adam iterations on the camera only
       pose_iters: 150       # then on camera + body pose (keypoints)
       refine_iters: 120     # per refinement round: camera + pose (+ shape) on keypoints and silhouettes
