@@ -82,10 +82,13 @@ variants:                         # ablation overlays of stage settings, applied
     boothavatar: {album: {fit: {height_m: 0.0}}}
   height:                           # a synthetic album's true stature, as its owner would type it (to the centimetre)
     boothavatar: {album: {fit: {given: stature}}}
+    render: &track_render {turntable: false, rigged: false, page: false}  # benchmark rows: views and scores, not the take-away files
   gt_body:                          # a synthetic album's true body shape; poses and cameras fitted (the paper's and PuzzleAvatar's protocol)
     boothavatar: {album: {fit: {given: shape}}}
+    render: *track_render
   oracle:                           # a synthetic album's true shape, poses and cameras (separates fitting error from fusion error)
     boothavatar: {album: {fit: {source: ground_truth}}}
+    render: *track_render
 
 profiles:
   demo:                             # small, fast settings: the whole demo runs in minutes on a laptop CPU
@@ -354,6 +357,8 @@ boothavatar:                # stage 2: distil the canonical NeRF avatar -> booth
       lr: 0.03              # Adam learning rate (cosine-decayed)
       shape_lr: 0.002       # Adam learning rate of the shape, in metres of mean vertex motion per step
       pose_prior: 0.02      # weight of the pose prior towards the canonical pose
+      joint_limit_weight: 10.0  # weight of a pose's excess over human anatomy: ball joints outside their ranges, elbows bent backward, knees forward or sideways (0 = no limits)
+      joint_limit_margin_deg: 10.0  # how far past those ranges a joint goes for free (degrees)
       shape_prior: 0.02     # weight of the squared distance of the shape from its starting value
       silhouette_weight: 1.0  # weight of the silhouette chamfer relative to the keypoint term
       silhouette_vertices: 2500  # body vertices projected for the silhouette term
@@ -382,7 +387,7 @@ boothavatar:                # stage 2: distil the canonical NeRF avatar -> booth
     prior_weight: 1.0       # keep the density at the fitted body's prior: squared learned residual at the ray samples
     surface_weight: 1.0     # surface-colour term: field colour at the exact canonical point each person pixel shows
     surface_points_per_step: 4096  # surface points of that term per step
-    holdout: 2              # usable photos left out of every album term (evenly spaced over them by id) and predicted by the avatar in the render stage: evaluation.json `holdout`, the quality figure without ground truth (0 = none)
+    holdout: 2              # usable photos left out of every album term (those whose surface the other photos see best: never the only back view) and predicted by the avatar in the render stage: evaluation.json `holdout`, the quality figure without ground truth (0 = none)
     appearance:             # per-photo colour transform of the rendered colour in the photometric and surface-colour terms (the canonical avatar renders with the identity)
       mode: gain_bias       # off | gain_bias (per-channel gain + bias) | affine (3x3 matrix + bias)
       weight: 1.0           # prior toward the identity: squared deviation of matrix and bias, mean over photos

@@ -10,8 +10,8 @@ haze), and a surface-colour term: the field's colour at the exact canonical surf
 each person pixel shows, which converges in a fraction of the steps ray rendering needs.
 
 Each photo's learned colour transform and camera correction (`PhotoParams`) sit between the
-field and that photo's pixels in both colour terms. `holdout` photos, evenly spaced over the
-usable ones, are kept out of every term: the avatar's prediction of them is its quality
+field and that photo's pixels in both colour terms. `holdout` photos, those whose surface the
+other photos see best, are kept out of every term: the avatar's prediction of them is its quality
 figure without ground truth (scored by the render stage, `pfavatar.evaluate.holdout`).
 """
 
@@ -29,6 +29,7 @@ from annotated_types import Ge, Interval
 
 from pfavatar.avatar.photo_params import AppearanceConfig, PhotoParams, RefineConfig
 from pfavatar.avatar.photo_rays import PERSON, PhotoSource, RayBatch, composite_rays
+from pfavatar.body.coverage import MAX_SIDE, redundant_photos
 from pfavatar.body.fit import AlbumFit, FitConfig
 from pfavatar.body.posed_space import PosedSpace
 from pfavatar.config import Count, NonNegative, NonNegativeInt, Positive
@@ -58,17 +59,22 @@ class AlbumConfig:
     prior_weight: NonNegative = 1.0  # weight of keeping the density at the fitted body's prior (squared learned residual at the samples)
     surface_weight: NonNegative = 1.0  # weight of the surface-colour term (field colour at the canonical point a person pixel shows)
     surface_points_per_step: Count = 4096  # surface points of that term per step
-    holdout: NonNegativeInt = 2  # usable photos left out of every album term, evenly spaced over them by id, and scored by the render stage (0 = none)
+    holdout: NonNegativeInt = 2  # usable photos left out of every album term (those whose surface the other photos see best) and scored by the render stage (0 = none)
     appearance: AppearanceConfig = field(default_factory=AppearanceConfig)
     refine: RefineConfig = field(default_factory=RefineConfig)
 
 
-def holdout_ids(ids: list[str], k: int) -> list[str]:
-    """`k` of `ids` evenly spaced over their sorted order (the middle of each of k equal runs);
-    at least two photos are left to train on."""
-    ids = sorted(ids)
-    k = min(k, max(0, len(ids) - 2))
-    return [ids[int((i + 0.5) * len(ids) / k)] for i in range(k)]
+def holdout_ids(fit: AlbumFit, photos: list[dict], results_root: Path, k: int) -> list[str]:
+    """The `k` used photos the album term leaves out: those whose surface the other photos see
+    best (`pfavatar.body.coverage.redundant_photos`), masks read at the coverage's size."""
+    if not k:
+        return []
+    masks = {}
+    for s in photos:
+        W, H = int(s["width"]), int(s["height"])
+        scale = min(1.0, MAX_SIDE / max(W, H))
+        masks[s["id"]] = read_image(results_root / s["mask"], "gray", (max(1, round(W * scale)), max(1, round(H * scale))))
+    return redundant_photos(fit, masks, k)
 
 
 @dataclass
@@ -101,7 +107,7 @@ class AlbumTerm:
         fits = fit.by_id()
         body = fit.body
         photos = [s for s in data["samples"] if s.get("kind", "photo") == "photo"]
-        held = set(holdout_ids([s["id"] for s in photos if s["id"] in fits and fits[s["id"]].used], cfg.holdout))
+        held = set(holdout_ids(fit, [s for s in photos if s["id"] in fits and fits[s["id"]].used], results_root, cfg.holdout))
         entries, report = [], []
         for s in photos:
             row = {"id": s["id"], "used": False}

@@ -41,10 +41,10 @@ def _face_geometry(body: Body) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return area, region, side
 
 
-def observed_faces(fit: AlbumFit, masks: dict[str, np.ndarray]) -> np.ndarray:
-    """(F,) bool: canonical triangles some used photo shows inside its person mask."""
+def photo_faces(fit: AlbumFit, masks: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """{photo id: (F,) bool} the canonical triangles each used photo shows inside its person mask."""
     body = fit.body
-    seen = np.zeros(len(body.faces), bool)
+    out = {}
     for photo in fit.photos:
         if not photo.used or photo.pose is None or photo.id not in masks:
             continue
@@ -55,8 +55,37 @@ def observed_faces(fit: AlbumFit, masks: dict[str, np.ndarray]) -> np.ndarray:
             frags = rasterize(cam, body.pose(photo.pose).vertices, body.faces)
         mask = cv2.resize(masks[photo.id].astype(np.float32), (cam.width, cam.height), interpolation=cv2.INTER_AREA) > 0.5
         face = frags.face.numpy()
+        seen = np.zeros(len(body.faces), bool)
         seen[np.unique(face[(face >= 0) & mask])] = True
+        out[photo.id] = seen
+    return out
+
+
+def observed_faces(fit: AlbumFit, masks: dict[str, np.ndarray]) -> np.ndarray:
+    """(F,) bool: canonical triangles some used photo shows inside its person mask."""
+    seen = np.zeros(len(fit.body.faces), bool)
+    for faces in photo_faces(fit, masks).values():
+        seen |= faces
     return seen
+
+
+def redundant_photos(fit: AlbumFit, masks: dict[str, np.ndarray], k: int, keep: int = 2) -> list[str]:
+    """`k` used photos whose surface the other photos see best, chosen greedily (sorted by id):
+    each in turn is the photo whose absence leaves the least surface area seen by no photo.
+    Holding these out scores the avatar on views it could have learned, without taking away
+    the only photo of the back. At least `keep` photos are left."""
+    area, _, _ = _face_geometry(fit.body)
+    faces = photo_faces(fit, masks)
+    left = sorted(faces)
+    count = np.sum([faces[i] for i in left], axis=0) if left else np.zeros(len(area))
+    chosen = []
+    while len(chosen) < k and len(left) > keep:
+        lost = [float(area[faces[i] & (count == 1)].sum()) for i in left]
+        pick = left[int(np.argmin(lost))]  # argmin takes the first of ties: the smallest id
+        chosen.append(pick)
+        left.remove(pick)
+        count = count - faces[pick]
+    return sorted(chosen)
 
 
 def album_coverage(fit: AlbumFit, masks: dict[str, np.ndarray], min_share: float = 0.3) -> dict:

@@ -38,8 +38,9 @@ BALL_LIMITS = {
 HINGE_LIMITS = {"l_elbow": (0, 125), "l_knee": (0, 100)}
 
 
-def _mirror(name: str) -> str:
-    return "r" + name[1:] if name.startswith("l_") else name
+def mirrored_name(name: str) -> str:
+    """The joint's mirror image: l_x <-> r_x; central joints are their own."""
+    return {"l_": "r_", "r_": "l_"}.get(name[:2], name[:2]) + name[2:]
 
 
 def euler_to_rotvec(x_deg: float, y_deg: float, z_deg: float) -> np.ndarray:
@@ -88,7 +89,7 @@ def random_angles(rng: np.random.Generator, sampling: PoseSampling = PoseSamplin
     """Random joint angles within the limits (see the module docstring for the signs)."""
     out: dict = {}
     for name, lim in BALL_LIMITS.items():
-        for side_name in dict.fromkeys((name, _mirror(name))):
+        for side_name in dict.fromkeys((name, mirrored_name(name))):
             if rng.random() < sampling.keep_probability:
                 continue
             vals = []
@@ -101,7 +102,7 @@ def random_angles(rng: np.random.Generator, sampling: PoseSampling = PoseSamplin
                 vals.append(v)
             out[side_name] = tuple(vals)
     for name, (lo, hi) in HINGE_LIMITS.items():
-        for side_name in (name, _mirror(name)):
+        for side_name in (name, mirrored_name(name)):
             if rng.random() >= sampling.keep_probability:
                 out[side_name] = rng.uniform(lo, hi) * sampling.scale
     return out

@@ -4,7 +4,7 @@
 import numpy as np
 import torch
 
-from pfavatar.avatar.album_term import AlbumConfig, AlbumTerm, holdout_ids
+from pfavatar.avatar.album_term import AlbumConfig, AlbumTerm
 from pfavatar.avatar.photo_rays import PhotoSource
 from pfavatar.avatar.render import load_gt, protocol_cameras
 from pfavatar.avatar.trainer import BoothAvatar, BoothAvatarConfig, TrainConfig, WeightsConfig, render_cameras
@@ -54,11 +54,24 @@ def test_photos_the_fit_dropped_are_reported_not_used(album):
     assert not row["used"] and "silhouette IoU" in row["reason"] and len(term.entries) == 3
 
 
-def test_holdout_choice_is_even_and_deterministic():
-    ids = [f"img_{i:04d}" for i in range(12, 0, -1)]
-    assert holdout_ids(ids, 2) == ["img_0004", "img_0010"] and holdout_ids(ids, 0) == []
-    assert holdout_ids(ids, 3) == ["img_0003", "img_0007", "img_0011"]
-    assert holdout_ids(["c", "a", "b"], 2) == ["b"]  # at least two photos are left to train on
+def test_holdout_keeps_the_only_view_of_a_side(album):
+    """Held out are photos the others cover best, never the one view of the back."""
+    from dataclasses import replace
+
+    from pfavatar.body.camera import Camera
+    from pfavatar.body.coverage import redundant_photos
+    from pfavatar.body.fit import AlbumFit
+
+    _, _, fit = album
+    photo = fit.photos[0]
+    cams = {"a_front": 5, "b_back": 180, "c_front": -10, "d_front": 15}  # spaced evenly by id, b_back would go
+    photos = [replace(photo, id=i, camera=Camera.orbit(az, 5, 3.0, 45, 96, 128, target=(0, 0.9, 0))) for i, az in cams.items()]
+    album3 = AlbumFit(fit.body, photos)
+    masks = {i: np.ones((128, 96), np.float32) for i in cams}
+    held = redundant_photos(album3, masks, 2)
+    assert len(held) == 2 and "b_back" not in held
+    assert redundant_photos(album3, masks, 2) == held  # deterministic
+    assert len(redundant_photos(album3, masks, 3)) == 2 and redundant_photos(album3, masks, 0) == []  # two are left to train on
 
 
 def test_held_out_photos_never_reach_the_album_terms(album, small_nerf, monkeypatch):
@@ -77,7 +90,7 @@ def test_held_out_photos_never_reach_the_album_terms(album, small_nerf, monkeypa
                                                                        surface_points_per_step=64))
     held = [r["id"] for r in term.report if r.get("holdout")]
     trained = {e.id for e in term.entries}
-    assert held == holdout_ids([p.id for p in fit.photos], 1) and len(trained) == 3 and not trained & set(held)
+    assert len(held) == 1 and len(trained) == 3 and not trained & set(held)
     source_of = {id(e.source): e.id for e in term.entries}
     cfg = BoothAvatarConfig(train=TrainConfig(steps=6, resolution=32, checkpoint_every=0, validate_every=0),
                             weights=WeightsConfig(sds=0.0), album=term.cfg)

@@ -21,7 +21,7 @@ def scene():
     poses = [
         true.make_pose({"l_shoulder": [0, 0, -0.5], "r_elbow": [0, 0, 0.8], "r_hip": [-0.3, 0, 0]}),
         true.make_pose({"l_knee": [0.6, 0, 0], "l_hip": [-0.4, 0, 0], "r_shoulder": [0, 0, 0.4]}),
-        true.make_pose({"spine2": [0.15, 0.2, 0], "l_elbow": [0, 0.7, 0], "pelvis": [0, 0.5, 0]}),
+        true.make_pose({"spine2": [0.15, 0.2, 0], "l_elbow": [0, -0.7, 0], "pelvis": [0, 0.5, 0]}),
     ]
     cams = [Camera.orbit(az, 8, 3.0, 50, 192, 256, target=(0, 0.85, 0)) for az in (10, 70, -35)]
     photos = []

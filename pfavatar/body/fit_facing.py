@@ -1,0 +1,80 @@
+"""The album fit's facing decision: which of a photo's hypotheses (yaw start, keypoints as
+detected or mirrored) the fit goes on with, and how far each fitted photo's colours are from
+the others' (`pfavatar.body.facing` holds the colour consensus itself)."""
+
+from __future__ import annotations
+
+import logging
+from typing import Protocol
+
+import cv2
+import numpy as np
+import torch
+
+from pfavatar.body.camera import Camera
+from pfavatar.body.facing import SurfaceColours, consensus_choice, surface_colours
+from pfavatar.body.fit_rig import FitRig
+from pfavatar.body.fit_terms import mask_size, photo_camera
+from pfavatar.body.model import Body, Pose
+
+log = logging.getLogger(__name__)
+
+
+class ColouredPhoto(Protocol):
+    id: str
+    width: int
+    height: int
+    mask: np.ndarray | None
+    image: np.ndarray | None
+
+
+def photo_colours(body: Body, pose: Pose, camera: Camera, p: ColouredPhoto, resolution: int) -> SurfaceColours:
+    """The photo's colours on the posed body, at the mask resolution."""
+    W, H = mask_size(p.width, p.height, resolution)
+    image = cv2.resize(np.asarray(p.image, np.float32), (W, H), interpolation=cv2.INTER_AREA)
+    mask = cv2.resize(np.asarray(p.mask, np.float32), (W, H), interpolation=cv2.INTER_AREA) > 0.5
+    with torch.no_grad():
+        return surface_colours(body.pose(pose).vertices, body.faces, camera.resized(W, H), image, mask)
+
+
+def coloured(photos: list[ColouredPhoto]) -> bool:
+    """The colour consensus needs every photo's image and mask, and a few photos."""
+    return len(photos) >= 3 and all(p.image is not None and p.mask is not None for p in photos)
+
+
+def choose_facing(rig: FitRig, photos: list[ColouredPhoto], losses: torch.Tensor, R: torch.Tensor, t: torch.Tensor,
+                  pose: torch.Tensor, f: torch.Tensor, starts: int, margin: float, unknown: float, resolution: int) -> torch.Tensor:
+    """Per photo, the hypothesis (N,) the fit goes on with, of losses (N, H): hypothesis h is yaw
+    start h % `starts`, mirrored when h >= `starts`. The keypoint loss's best, unless hypotheses
+    within `margin` of it paint colours that clearly agree better with the other photos'. The
+    detector's own left and right are trusted unless swapping them fits the keypoints better
+    by that margin, or the colours say so."""
+    S = starts
+    best = losses[:, :S].argmin(1)
+    if losses.shape[1] > S:
+        swapped_fits = losses[:, S:].amin(1) * (1 + margin) < losses[:, :S].amin(1)
+        best = torch.where(swapped_fits, S + losses[:, S:].argmin(1), best)
+    if not coloured(photos):
+        return best
+    candidates, index = [], []
+    for n, p in enumerate(photos):
+        close = (losses[n] <= losses[n, best[n]] * (1 + margin) + 1e-6).nonzero()[:, 0].tolist()
+        order = [int(best[n])] + [h for h in close if h != int(best[n])]
+        index.append(order)
+        candidates.append([photo_colours(rig.body, rig.to_pose(pose[n, h].numpy()),
+                                         photo_camera(R[n, h], t[n, h], float(f[n]), p.width, p.height), p, resolution)
+                           for h in order])
+    picks, _ = consensus_choice(candidates, unknown=unknown)
+    for n, k in enumerate(picks):
+        if k:
+            log.info("photo %s: facing hypothesis %d%s chosen by colour over the keypoints' %d", photos[n].id,
+                     index[n][k] % S, " (left/right swapped)" * (index[n][k] >= S), int(best[n]) % S)
+    return torch.tensor([index[n][k] for n, k in enumerate(picks)])
+
+
+def colour_disagreement(body: Body, photos: list[ColouredPhoto], placements: list[tuple[Pose, Camera]], resolution: int) -> np.ndarray:
+    """Each fitted photo's colour disagreement with the others' on the shared surface (NaN where unknown)."""
+    if not coloured(photos):
+        return np.full(len(placements), np.nan)
+    colours = [[photo_colours(body, pose, cam, p, resolution)] for p, (pose, cam) in zip(photos, placements)]
+    return np.array(consensus_choice(colours)[1])

@@ -1,0 +1,43 @@
+"""A body's stature held at a given height: a person knows their height, and absolute size
+cannot be seen in photos (a taller body farther away projects the same)."""
+
+from __future__ import annotations
+
+import logging
+
+from pfavatar.body.model import Body, BodyModel
+
+log = logging.getLogger(__name__)
+
+
+def hold_stature(model: BodyModel, body: Body, height_m: float, tolerance: float = 0.001, iters: int = 8) -> Body:
+    """`body` with its stature parameter solved (secant steps inside the parameter's range) so
+    that its stature is `height_m`; every other shape parameter is kept. A height the parameter
+    cannot reach ends at the nearest end of its range, with a warning."""
+    name = model.stature_parameter()
+    lo, hi = model.shape_range(name)
+    clamp = lambda v: min(max(v, lo), hi)  # noqa: E731
+    x0, f0 = body.shape[name], body.stature - height_m
+    x1 = clamp(x0 + 0.05 * (hi - lo) * (-1 if f0 > 0 else 1))
+    best = body
+    for _ in range(iters):
+        if abs(best.stature - height_m) <= tolerance or x1 == x0:
+            break
+        cand = model.build({**body.shape, name: x1}, body.canonical_pose)
+        f1 = cand.stature - height_m
+        if abs(f1) < abs(best.stature - height_m):
+            best = cand
+        if f1 == f0:
+            break
+        x0, f0, x1 = x1, f1, clamp(x1 - f1 * (x1 - x0) / (f1 - f0))
+    if abs(best.stature - height_m) > tolerance:
+        log.warning("a stature of %.3f m is out of the body model's reach: the closest is %.3f m (%s = %.3f)",
+                    height_m, best.stature, name, best.shape[name])
+    else:
+        log.info("stature held at %.4f m (given %.3f m): %s = %.4f", best.stature, height_m, name, best.shape[name])
+    return best
+
+
+def stature_record(body: Body, height_m: float) -> dict:
+    """fit.json's `stature` block: the body's stature and whether it was given (0 = not)."""
+    return {"value_m": round(body.stature, 4), "given_m": height_m or None, "source": "given" if height_m else "fitted"}
