@@ -37,6 +37,7 @@ FIGURES: dict[str, tuple[str, tuple[str, ...], str]] = {
     "holdout_lpips": ("{render}/evaluation.json", ("holdout", "avatar", "mean", "lpips"), "{:.3f}"),
     "holdout_body_psnr": ("{render}/evaluation.json", ("holdout", "body_init", "mean", "psnr"), "{:.2f}"),
     "pa_mpjpe_mm": ("{bodyfit}/fit_accuracy.json", ("mean", "pa_mpjpe_mm"), "{:.1f}"),
+    "pa_mpjpe_seen_mm": ("{bodyfit}/fit_accuracy.json", ("mean", "pa_mpjpe_seen_mm"), "{:.1f}"),
     "mpjpe_mm": ("{bodyfit}/fit_accuracy.json", ("mean", "mpjpe_mm"), "{:.1f}"),
     "rotation_error_deg": ("{bodyfit}/fit_accuracy.json", ("mean", "rotation_error_deg"), "{:.1f}"),
     "max_used_rotation_error_deg": ("{bodyfit}/fit_accuracy.json", ("mean", "max_used_rotation_error_deg"), "{:.1f}"),

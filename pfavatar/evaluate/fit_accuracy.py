@@ -6,6 +6,9 @@ synthetic album the true body, poses and cameras are known, so the fit is scored
 
 - `pa_mpjpe_mm`: OpenPose-18 error after a similarity (Procrustes) alignment: the articulation
   alone, blind to the global placement and to the depth/scale ambiguity of one photo;
+- `pa_mpjpe_seen_mm`: the same over the keypoints the photo shows (the synthetic album's true
+  2D keypoints): a face close-up says nothing of the legs, and where no photo looks the avatar
+  takes no colour from the fit;
 - `mpjpe_mm`: hip-centred error in each one's camera frame: articulation plus orientation;
 - `rotation_error_deg`: the body's global orientation seen from the camera, fitted vs true;
 - `silhouette_iou`: the fitted body through the fitted camera against the true full silhouette
@@ -28,7 +31,7 @@ from pfavatar.body.model import Body, CanonicalPose, Pose
 from pfavatar.body.raster import render_mesh
 from pfavatar.synth.generator import photo_pose
 
-PHOTO_METRICS = ("pa_mpjpe_mm", "mpjpe_mm", "rotation_error_deg", "silhouette_iou")
+PHOTO_METRICS = ("pa_mpjpe_mm", "pa_mpjpe_seen_mm", "mpjpe_mm", "rotation_error_deg", "silhouette_iou")
 HIPS = (8, 11)  # OpenPose-18 right and left hip: their midpoint is the root of MPJPE
 
 
@@ -70,13 +73,20 @@ def _placed(body: Body, pose: Pose, camera: Camera) -> tuple[np.ndarray, np.ndar
     return kp.numpy().astype(np.float64), cam_kp - root, orient.numpy().astype(np.float64)
 
 
+def _pa_mpjpe_mm(fit_kp: np.ndarray, true_kp: np.ndarray) -> float:
+    return 1000.0 * float(np.linalg.norm(procrustes_align(fit_kp, true_kp) - true_kp, axis=1).mean())
+
+
 def photo_errors(fit_body: Body, fit_pose: Pose, fit_cam: Camera, true_body: Body, true_pose: Pose,
-                 true_cam: Camera, silhouette: np.ndarray) -> dict[str, float]:
-    """The per-photo figures of one fitted photo (see the module docstring)."""
+                 true_cam: Camera, silhouette: np.ndarray, seen: np.ndarray | None = None) -> dict[str, float]:
+    """The per-photo figures of one fitted photo (see the module docstring); `seen` (18,) bool
+    marks the keypoints the photo shows (None: all)."""
     fit_kp, fit_rel, fit_rot = _placed(fit_body, fit_pose, fit_cam)
     true_kp, true_rel, true_rot = _placed(true_body, true_pose, true_cam)
+    seen = np.ones(len(true_kp), bool) if seen is None or seen.sum() < 4 else seen
     return {
-        "pa_mpjpe_mm": 1000.0 * float(np.linalg.norm(procrustes_align(fit_kp, true_kp) - true_kp, axis=1).mean()),
+        "pa_mpjpe_mm": _pa_mpjpe_mm(fit_kp, true_kp),
+        "pa_mpjpe_seen_mm": _pa_mpjpe_mm(fit_kp[seen], true_kp[seen]),
         "mpjpe_mm": 1000.0 * float(np.linalg.norm(fit_rel - true_rel, axis=1).mean()),
         "rotation_error_deg": rotation_angle_deg(fit_rot, true_rot),
         "silhouette_iou": silhouette_iou(fit_body, fit_pose, fit_cam, silhouette),
@@ -130,7 +140,9 @@ def fit_accuracy(fit: dict, album_dir: Path) -> dict:
         true_pose, true_cam = truth[photo["id"]]
         sil = cv2.imread(str(album_dir / "gt" / "silhouettes" / f"{photo['id']}.png"), cv2.IMREAD_GRAYSCALE) > 127
         pose = Pose.from_json(photo["pose"], fit_body.joint_names)
-        row = photo_errors(fit_body, pose, Camera.from_json(photo["camera"]), true_body, true_pose, true_cam, sil)
+        kp_file = album_dir / "gt" / "keypoints" / f"{photo['id']}.json"
+        seen = np.asarray(json.loads(kp_file.read_text())["body"])[:, 2] > 0 if kp_file.is_file() else None
+        row = photo_errors(fit_body, pose, Camera.from_json(photo["camera"]), true_body, true_pose, true_cam, sil, seen)
         rows.append({"id": photo["id"], **row, "used": bool(photo.get("used"))})
     mean: dict[str, float | int | None] = {
         k: float(np.mean([r[k] for r in rows])) if rows else None for k in PHOTO_METRICS}

@@ -88,3 +88,21 @@ def test_shape_error(album):
     fit["body"]["shape"]["height"] = min(1.0, fit["body"]["shape"]["height"] + 0.3)
     m = fit_accuracy(fit, album)["mean"]
     assert m["shape_vertex_error_mm"] > 5.0
+
+
+def test_seen_error_ignores_what_the_photo_does_not_show(album, tmp_path):
+    """An arm the photo does not show bent wrong counts in pa_mpjpe_mm, not in pa_mpjpe_seen_mm."""
+    import json
+    import shutil
+
+    copy = tmp_path / "fa"
+    shutil.copytree(album, copy)
+    kp_file = copy / "gt" / "keypoints" / "img_0001.json"
+    kp = json.loads(kp_file.read_text())
+    kp["body"] = [[x, y, 0.0] if i in (6, 7) else [x, y, c] for i, (x, y, c) in enumerate(kp["body"])]  # left elbow, wrist unseen
+    kp_file.write_text(json.dumps(kp))
+    fit = ground_truth_fit(copy, IDS)
+    bent = fit["photos"][0]["pose"]["rotvecs"]
+    bent["lowerarm01.L"] = (np.array(bent.get("lowerarm01.L", [0.0, 0.0, 0.0])) + [0.0, 0.0, math.radians(60)]).tolist()
+    row = fit_accuracy(fit, copy)["photos"][0]
+    assert row["pa_mpjpe_mm"] > 5.0 and row["pa_mpjpe_seen_mm"] < 0.5 * row["pa_mpjpe_mm"]
