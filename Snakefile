@@ -9,11 +9,11 @@
 #   tables/<set>            the paper's Tables 1-4 over a set (bench.sets or a subject name): every variant
 # Run from the repository root: snakemake --cores 2 avatar/demo  (a bare `snakemake` builds avatar/demo)
 
-import dataclasses
 import os
 from pathlib import Path
 
 from pfavatar.page.html import site_index
+from pfavatar.report_path import report_from_start_dir
 
 # absolute: the report reads it again after `workdir:` has moved into results/
 configfile: os.path.join(workflow.basedir, "config/config.yaml")
@@ -22,20 +22,8 @@ report: "workflow/report/workflow.rst"
 
 include: "workflow/common.smk"
 
-# `snakemake --report results/report.html ...` is typed from the repository root, but `workdir:`
-# below moves into results/: a relative report path is taken from where snakemake was started.
-_STARTED_IN = Path.cwd()
-_create_report = workflow.create_report
-
-
-def _report_from_start_dir(report_plugin, report_settings, global_report_settings):
-    path = getattr(report_settings, "path", None)
-    if path is not None and not Path(path).is_absolute():
-        report_settings = dataclasses.replace(report_settings, path=_STARTED_IN / path)
-    return _create_report(report_plugin, report_settings, global_report_settings)
-
-
-workflow.create_report = _report_from_start_dir
+# a relative `snakemake --report <path>` is taken from where snakemake was started, not from results/
+report_from_start_dir(workflow, Path.cwd())
 
 workdir: str(RESULTS)
 

@@ -27,7 +27,8 @@ from pfavatar.avatar.trainer import BoothAvatar, init_field, render_cameras
 from pfavatar.body.config import body_model
 from pfavatar.body.fit import AlbumFit
 from pfavatar.synth.generator import ground_truth_fit
-from pfavatar.config import deep_merge, from_dict, load_yaml
+from pfavatar.config import deep_merge, from_dict
+from pfavatar.settings import load_yaml
 from pfavatar.io.images import write_png
 from pfavatar.evaluate.metrics import composite, evaluate_views
 from pfavatar.nerf.occupancy import OccupancyGrid
@@ -41,7 +42,7 @@ VARIANTS = {
     "vanilla_sds": {"sds": {"skeleton": False}},
     "fixed_resolution": {"train": {"resolution": 64}},
     "opacity": {"album": {"opacity_weight": 0.05}},
-    "oracle": {"album": {"fit": {"source": "ground_truth"}}},
+    "oracle": {},  # the full method on a synthetic album's true poses, cameras and shape (bodyfit.source: ground_truth)
 }
 
 
@@ -80,7 +81,7 @@ def main():
     for name in args.variants:
         t0 = time.time()
         fit = fitted
-        if VARIANTS.get(name, {}).get("album", {}).get("fit", {}).get("source") == "ground_truth":
+        if name == "oracle":
             ids = [p.id for p in fitted.photos]
             fit = AlbumFit.from_json(ground_truth_fit(gt_folder.parents[1], ids), model)
         body = fit.body

@@ -8,7 +8,7 @@ subjects:
     class_word: woman               # the class noun in captions and prior prompts
     attributes: []                  # extra caption words, e.g. ["red jacket", "long black hair"]
     profile: demo                   # a profile below: small, fast settings
-    height_m: 0.0                   # the person's stature in metres (absolute size cannot be seen in photos); the body fit holds it. 0 = unknown
+    height_m: 0.0                   # the person's stature in metres (absolute size cannot be seen in photos); lands in bodyfit.height_m, the body fit holds it. 0 = unknown
     overrides: {}                   # per-stage overrides for this subject, e.g. {pose: {min_visibility: 0.6}}
   # The synth5 benchmark set: five synthetic subjects that differ in gender, age, weight, height,
   # outfit pattern, framing mix and occluders (everything else is drawn from the album name).
@@ -52,9 +52,10 @@ bench:                            # benchmark sets: snakemake --cores 2 bench/<s
   variants: [full, no_head_data, dreambooth, vanilla_sds, no_geo, single_resolution, no_album]  # the ablations snakemake tables/<set> runs (each under variants:); [] = every variant
   tracks: [blind, height, gt_body]  # what the body fit is given (each under variants:): a row group each in bench/<set> and tables/<set>
 
-variants:                         # ablation overlays of stage settings, applied last (subject settings <- variant); only
-                                  # diffusion, priors, controlbooth, nerf, boothavatar, render, evaluate may change. A stage whose
-                                  # settings and upstream settings a variant leaves alone is shared with the default run.
+variants:                         # ablation overlays of section settings, applied last (subject settings <- variant); only
+                                  # bodyfit, diffusion, priors, controlbooth, nerf, boothavatar, render, evaluate may change (the
+                                  # sections of the stages a variant runs again: pfavatar.stages). A stage whose settings and
+                                  # upstream settings a variant leaves alone is shared with the default run.
                                   # The ablations skip the body-only baseline renders: the same fitted body for every variant,
                                   # so the default run's figure serves them all.
   full: {}                          # the method as configured (= the default outputs)
@@ -79,13 +80,13 @@ variants:                         # ablation overlays of stage settings, applied
     render: *ablation_render
   # Tracks (bench.tracks): what the body fit is given. On a subject without height_m, `blind` is the default run.
   blind:                            # nothing given: what an anonymous album gets
-    boothavatar: {album: {fit: {height_m: 0.0}}}
+    bodyfit: {height_m: 0.0}
   height:                           # a synthetic album's true stature, as its owner would type it (to the centimetre)
-    boothavatar: {album: {fit: {given: stature}}}
+    bodyfit: {given: stature}
   gt_body:                          # a synthetic album's true body shape; poses and cameras fitted (the paper's and PuzzleAvatar's protocol)
-    boothavatar: {album: {fit: {given: shape}}}
+    bodyfit: {given: shape}
   oracle:                           # a synthetic album's true shape, poses and cameras (separates fitting error from fusion error)
-    boothavatar: {album: {fit: {source: ground_truth}}}
+    bodyfit: {source: ground_truth}
 
 profiles:
   demo:                             # small, fast settings: the whole demo runs in minutes on a laptop CPU
@@ -95,10 +96,11 @@ profiles:
     nerf:
       field: {hash_grid: {n_levels: 12, log2_table_size: 15, max_resolution: 512}, hidden_dim: 32, mesh_prior: {shell_width: 0.003, grid_resolution: 128}}
       export: {turntable_frames: 24, turntable_size: 256, mesh_resolution: 128}
+    bodyfit: {global_iters: 40, pose_iters: 100, refine_iters: 80}
     boothavatar:
       train: {steps: 250, resolution: {kind: step, points: [[0.0, 32], [0.5, 64]]}, unet_resolution: 64, checkpoint_every: 125, validate_every: 125, validation_size: 96, log_every: 10}
       weights: {sds: 0.002}
-      album: {rays_per_step: 512, fit: {global_iters: 40, pose_iters: 100, refine_iters: 80}}
+      album: {rays_per_step: 512}
       geo: {num_points: 8000, batch: 1024}
     controlbooth: {max_steps: 100, resolution: 64, learning_rate: 1.0e-3, text_encoder_lr: 1.0e-3, sample_steps: 10, checkpoint_every: 50}
     tryon:
@@ -117,9 +119,10 @@ profiles:
     nerf:
       field: {hash_grid: {n_levels: 8, log2_table_size: 14, max_resolution: 256}, hidden_dim: 32, mesh_prior: {shell_width: 0.003, grid_resolution: 64}}
       export: {turntable_frames: 4, turntable_size: 64, mesh_resolution: 64}
+    bodyfit: {global_iters: 10, pose_iters: 10, refine_iters: 10, refine_rounds: 1}
     boothavatar:
       train: {steps: 3, resolution: {kind: step, points: [[0.0, 32], [0.5, 64]]}, unet_resolution: 64, checkpoint_every: 2, validate_every: 2, validation_size: 32, log_every: 1}
-      album: {rays_per_step: 256, fit: {global_iters: 10, pose_iters: 10, refine_iters: 10, refine_rounds: 1}}
+      album: {rays_per_step: 256}
       geo: {num_points: 2000, batch: 512}
     render: {view_size: 128, evaluate_body_init: false}
 
@@ -301,6 +304,38 @@ nerf:                       # the avatar's Instant-NGP field, occupancy grid, re
     mesh_resolution: 192        # marching-cubes cells along the longest bbox side
     mesh_density_level: 20.0    # iso-level of density (1/m) for the extracted surface
 
+# ---- the album body fit ----
+bodyfit:                    # the album body fit (rule bodyfit -> bodyfit/<subject>/, before BoothAvatar; reenact's per-frame fit starts from it): one shape, per-photo pose + camera, on keypoints and masks
+  source: fitted        # fitted | ground_truth (a synthetic album's true poses, cameras and shape: the oracle; refused for real albums)
+  height_m: 0.0         # the person's stature, crown to sole (m), held by the fit while the rest of the shape is fitted; 0 = unknown. Usually set as subjects.<s>.height_m
+  given: nothing        # nothing | stature | shape: what a synthetic album's ground truth gives a fitted run (its stature to the cm, or its whole body shape); refused for real albums
+  fov_deg: 50.0         # vertical field of view assumed for the photos (degrees)
+  yaw_starts: 4         # facing hypotheses tried per photo
+  mirror_hypotheses: true  # also try each photo's keypoints with left and right swapped (detectors often swap them on back views)
+  hypothesis_margin: 0.5   # hypotheses whose keypoint loss is within this fraction of the best are decided by the album's colours on the shared body
+  max_colour_disagreement: 2.0  # photos whose colours disagree with the other photos' by more than this x the album's median are dropped
+  global_iters: 60      # Adam iterations on the camera only
+  pose_iters: 150       # then on camera + body pose (keypoints)
+  refine_iters: 120     # per refinement round: camera + pose (+ shape) on keypoints and silhouettes
+  refine_rounds: 2      # refinement rounds (the linearised shape model is rebuilt between rounds; 0 = keypoints only)
+  fit_shape: true       # fit the shared body shape (false: keep body.shape over the typical adult of the class word)
+  lr: 0.03              # Adam learning rate (cosine-decayed)
+  shape_lr: 0.002       # Adam learning rate of the shape, in metres of mean vertex motion per step
+  pose_prior: 0.02      # weight of the pose prior towards the canonical pose
+  shape_prior: 0.02     # weight of the squared distance of the shape from its starting value
+  silhouette_weight: 1.0  # weight of the silhouette chamfer relative to the keypoint term
+  silhouette_vertices: 2500  # body vertices projected for the silhouette term
+  contour_points: 300   # mask contour pixels per photo in the silhouette term
+  mask_resolution: 256  # longer side at which masks are compared (px)
+  robust_scale: 0.3     # Geman-McClure scale of keypoint residuals (x the person's 2D size)
+  silhouette_scale: 0.05  # Geman-McClure scale of silhouette distances (x the person's 2D size)
+  min_confidence: 0.3   # keypoints below this confidence are ignored
+  min_keypoints: 6      # photos with fewer usable keypoints are not used
+  max_error: 0.05       # photos whose mean keypoint error exceeds this fraction of the person's height are dropped
+  min_silhouette_iou: 0.6  # photos whose fitted body overlaps the person mask less than this are dropped
+  shape_step: 0.05      # finite-difference step of the shape linearisation
+  seed: 0               # seed of the vertex and contour subsets of the silhouette term
+
 # ---- BoothAvatar and outputs ----
 boothavatar:                # stage 2: distil the canonical NeRF avatar -> boothavatar/<subject>/ (resumable state in work/boothavatar/<subject>/)
   personalized: true        # SDS with ControlBooth's weights (false: the base model)
@@ -337,36 +372,6 @@ boothavatar:                # stage 2: distil the canonical NeRF avatar -> booth
     batch: 4096             # points per step, per kind
   album:                    # the album's own pixels (beyond the paper; TeCH does it for one image)
     enabled: true           # photometric + silhouette loss on fitted photos (false = ablation)
-    fit:                    # the album body fit (rule bodyfit -> bodyfit/<subject>/): one shape, per-photo pose + camera, on keypoints and masks
-      source: fitted        # fitted | ground_truth (a synthetic album's true poses, cameras and shape: the oracle; refused for real albums)
-      height_m: 0.0         # the person's stature, crown to sole (m), held by the fit while the rest of the shape is fitted; 0 = unknown. Usually set as subjects.<s>.height_m
-      given: nothing        # nothing | stature | shape: what a synthetic album's ground truth gives a fitted run (its stature to the cm, or its whole body shape); refused for real albums
-      fov_deg: 50.0         # vertical field of view assumed for the photos (degrees)
-      yaw_starts: 4         # facing hypotheses tried per photo
-      mirror_hypotheses: true  # also try each photo's keypoints with left and right swapped (detectors often swap them on back views)
-      hypothesis_margin: 0.5   # hypotheses whose keypoint loss is within this fraction of the best are decided by the album's colours on the shared body
-      max_colour_disagreement: 2.0  # photos whose colours disagree with the other photos' by more than this x the album's median are dropped
-      global_iters: 60      # Adam iterations on the camera only
-      pose_iters: 150       # then on camera + body pose (keypoints)
-      refine_iters: 120     # per refinement round: camera + pose (+ shape) on keypoints and silhouettes
-      refine_rounds: 2      # refinement rounds (the linearised shape model is rebuilt between rounds; 0 = keypoints only)
-      fit_shape: true       # fit the shared body shape (false: keep body.shape over the typical adult of the class word)
-      lr: 0.03              # Adam learning rate (cosine-decayed)
-      shape_lr: 0.002       # Adam learning rate of the shape, in metres of mean vertex motion per step
-      pose_prior: 0.02      # weight of the pose prior towards the canonical pose
-      shape_prior: 0.02     # weight of the squared distance of the shape from its starting value
-      silhouette_weight: 1.0  # weight of the silhouette chamfer relative to the keypoint term
-      silhouette_vertices: 2500  # body vertices projected for the silhouette term
-      contour_points: 300   # mask contour pixels per photo in the silhouette term
-      mask_resolution: 256  # longer side at which masks are compared (px)
-      robust_scale: 0.3     # Geman-McClure scale of keypoint residuals (x the person's 2D size)
-      silhouette_scale: 0.05  # Geman-McClure scale of silhouette distances (x the person's 2D size)
-      min_confidence: 0.3   # keypoints below this confidence are ignored
-      min_keypoints: 6      # photos with fewer usable keypoints are not used
-      max_error: 0.05       # photos whose mean keypoint error exceeds this fraction of the person's height are dropped
-      min_silhouette_iou: 0.6  # photos whose fitted body overlaps the person mask less than this are dropped
-      shape_step: 0.05      # finite-difference step of the shape linearisation
-      seed: 0               # seed of the vertex and contour subsets of the silhouette term
     resolution: 0           # photos are used at this longer side (px); 0 = the working copy's own size
     samples_per_ray: 48     # stratified samples per photo ray, over the stretch where it passes near the posed body
     max_distance: 0.04      # samples farther than this from the posed body are empty (m)
@@ -500,7 +505,7 @@ reenact:                    # a video drives the avatar -> reenact/<subject>/<vi
   size: 512                 # shorter side of the rendered avatar frames = each side-by-side panel's height (landscape) or width (portrait) (px)
   max_frames: 300           # frames read from the video (longer videos are cut)
   pose: {hands: false, min_keypoints: 6}        # MediaPipe keypoints per frame (the pose stage's options)
-  fit: {fit_shape: false, refine_rounds: 0}     # the album body fitter per frame (the shape stays the subject's fitted one)
+  fit: {fit_shape: false, refine_rounds: 0}     # the album body fitter per frame: these keys over the bodyfit section (the shape stays the subject's fitted one)
   smoothing:                # One-Euro filter on pose and camera parameters, in frame units
     min_cutoff: 0.004       # cut-off at rest (cycles/frame): lower = smoother when still
     beta: 0.7               # growth of the cut-off with speed: higher = less lag in fast motion

@@ -11,14 +11,11 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
-import re
 import types
 import typing
-from pathlib import Path
 from typing import Annotated, Any, Literal, TypeVar, get_args, get_origin
 
 import annotated_types as at
-import yaml
 
 from pfavatar.errors import ConfigError
 
@@ -32,17 +29,6 @@ Count = Annotated[int, at.Ge(1)]  # steps, sizes, batch sizes
 NonNegativeInt = Annotated[int, at.Ge(0)]  # seeds, "every N steps (0 = never)"
 Elevation = Annotated[float, at.Interval(ge=-90, le=90)]  # degrees above the horizon
 FieldOfView = Annotated[float, at.Interval(gt=0, lt=180)]  # degrees
-SAFE_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_-]{0,63}$")
-
-
-def check_subject_name(name: str) -> str:
-    """Subject names become folder names and tokens: refuse anything not a safe identifier."""
-    if not isinstance(name, str) or not SAFE_NAME.match(name):
-        raise ConfigError(
-            f"subject name {name!r} is not a safe identifier "
-            "(letters, digits, '_' or '-', starting with a letter, at most 64 characters)"
-        )
-    return name
 
 
 def bounds(metadata: tuple) -> list[at.BaseMetadata]:
@@ -213,19 +199,3 @@ def deep_merge(base: dict, override: dict | None) -> dict:
         else:
             out[k] = v
     return out
-
-
-def load_yaml(path: str | Path) -> dict:
-    path = Path(path)
-    try:
-        with open(path) as fh:
-            data = yaml.safe_load(fh)
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: config file not found") from None
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML ({exc})") from None
-    if data is None:
-        return {}
-    if not isinstance(data, dict):
-        raise ConfigError(f"{path}: top level must be a mapping")
-    return data

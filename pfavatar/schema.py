@@ -24,10 +24,11 @@ from typing import Annotated, Any, Literal, TypeVar, get_args, get_origin
 
 import annotated_types as at
 
-from pfavatar.config import SAFE_NAME, bounds, field_types, is_config_class, to_dict
+from pfavatar.config import bounds, field_types, is_config_class, to_dict
 from pfavatar.io.atomic import write_text
-from pfavatar.settings import VARIANT_STAGES, BenchConfig, PathsConfig, SubjectConfig
-from pfavatar.stages import STAGES, stage_class
+from pfavatar.names import SAFE_NAME
+from pfavatar.sections import SECTIONS, section_class
+from pfavatar.settings import VARIANT_SECTIONS, BenchConfig, PathsConfig, SubjectConfig
 
 SCHEMA_PATH = "workflow/schemas/config.schema.json"
 REGENERATE = f"python -m pfavatar.schema  (writes {SCHEMA_PATH})"
@@ -126,15 +127,15 @@ def _arg_name(tp: Any) -> str:
 def config_schema() -> dict:
     """The schema of the whole config file: stage sections, subjects, profiles, variants, paths, bench."""
     b = Builder()
-    sections = {stage: b.ref(stage_class(stage), partial=False) for stage in STAGES}
+    sections = {stage: b.ref(section_class(stage), partial=False) for stage in SECTIONS}
     overrides = {"type": "object", "additionalProperties": False,
-                 "properties": {stage: b.ref(stage_class(stage), partial=True) for stage in STAGES}}
+                 "properties": {stage: b.ref(section_class(stage), partial=True) for stage in SECTIONS}}
     b.defs["StageOverrides"] = {"description": "Partial stage sections: each key overrides the stage defaults", **overrides}
     subject = b.object(SubjectConfig, partial=False)
     subject["properties"]["overrides"] = {"description": "per-stage overrides of this subject",
                                           "$ref": "#/$defs/StageOverrides"}
     names = {"pattern": SAFE_NAME.pattern}
-    variant_overrides = {stage: b.ref(stage_class(stage), partial=True) for stage in VARIANT_STAGES}
+    variant_overrides = {stage: b.ref(section_class(stage), partial=True) for stage in VARIANT_SECTIONS}
     variant = {"type": "object", "additionalProperties": False, "properties": {
         **variant_overrides,
         "profiles": {"description": "profile name -> more of this variant's overrides for subjects of that profile",

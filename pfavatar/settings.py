@@ -1,9 +1,9 @@
-"""Resolve the workflow config for one subject and stage: defaults <- profile <- subject.
+"""Resolve the workflow config for one subject and section: defaults <- profile <- subject <- variant.
 
-`config/config.yaml` holds a top-level section per stage (the defaults), `profiles` (named
-bundles of stage overrides, e.g. the small fast "demo" profile), `subjects` (album path,
-class word, attributes, profile, per-stage overrides), `bench` (benchmark sets of subjects)
-and `variants` (named ablation overlays, applied last: defaults <- profile <- subject <- variant).
+`config/config.yaml` holds a top-level section per block of settings (the defaults: `pfavatar.sections`),
+`profiles` (named bundles of section overrides, e.g. the small fast "demo" profile), `subjects`
+(album path, class word, attributes, profile, per-section overrides), `bench` (benchmark sets of
+subjects) and `variants` (named ablation overlays, applied last).
 """
 
 from __future__ import annotations
@@ -14,14 +14,19 @@ from typing import Annotated, Any
 
 from annotated_types import Interval
 
-from pfavatar.config import SAFE_NAME, check_subject_name, config_hash, deep_merge, from_dict, to_dict
+import yaml
+
+from pfavatar.config import deep_merge, from_dict
 from pfavatar.errors import ConfigError
-from pfavatar.stages import STAGES, stage_class
+from pfavatar.names import SAFE_NAME, check_subject_name
+from pfavatar.sections import SECTIONS, section_class
+from pfavatar.stages import variant_sections
 
 RESERVED = {"subjects", "profiles", "paths", "bench", "variants"}
-# Stages a variant may change: everything downstream of preprocessing (a variant shares its
-# subject's prep/, body fit inputs and synthetic album).
-VARIANT_STAGES = ("diffusion", "priors", "controlbooth", "nerf", "boothavatar", "render", "evaluate")
+# The sections a variant may change (derived from the stage table): those of the stages it runs
+# again. Preprocessing, the synthetic album, the body model (the CPPL prior skeletons and ControlBooth
+# read it as written), try-on, animate and reenact are the same for every variant.
+VARIANT_SECTIONS = variant_sections()
 
 
 @dataclass(frozen=True)
@@ -36,8 +41,11 @@ class SubjectConfig:
     overrides: dict[str, Any] = field(default_factory=dict)
 
 
-# Subject facts that are stage settings: where each lands (defaults <- profile <- these <- overrides).
-SUBJECT_FACTS = {"height_m": ("boothavatar", "album", "fit", "height_m")}
+# Subject facts that are section settings: where each lands (defaults <- profile <- these <- overrides).
+SUBJECT_FACTS = {"height_m": ("bodyfit", "height_m")}
+# Sub-sections resolved over another section: (section, key) -> the base section. Reenact's per-frame
+# body fit is the album body fit with reenact's `fit` keys on top.
+INHERITS = {("reenact", "fit"): "bodyfit"}
 
 
 @dataclass(frozen=True)
@@ -88,9 +96,9 @@ def subject_config(config: dict, subject: str) -> SubjectConfig:
     sub = from_dict(SubjectConfig, raw, prefix=f"subjects.{subject}")
     if sub.profile and sub.profile not in (config.get("profiles") or {}):
         raise ConfigError(f"subjects.{subject}.profile: unknown profile {sub.profile!r}")
-    for stage in sub.overrides:
-        if stage not in STAGES:
-            raise ConfigError(f"subjects.{subject}.overrides.{stage}: unknown stage")
+    for section in sub.overrides:
+        if section not in SECTIONS:
+            raise ConfigError(f"subjects.{subject}.overrides.{section}: unknown section")
     return sub
 
 
@@ -104,7 +112,7 @@ def album_path(config: dict, subject: str, root: Path) -> Path:
 
 
 def variant_overlay(config: dict, variant: str, subject: str | None = None) -> dict:
-    """{stage: overrides} of a named variant for a subject: its stage sections, then those under
+    """{section: overrides} of a named variant for a subject: its sections, then those under
     its `profiles.<the subject's profile>` (a setting that depends on the profile's scale)."""
     variants = config.get("variants") or {}
     if variant not in variants:
@@ -112,9 +120,9 @@ def variant_overlay(config: dict, variant: str, subject: str | None = None) -> d
     raw = dict(variants[variant] or {})
     by_profile = raw.pop("profiles", None) or {}
     for name, section in (("", raw), *((f"profiles.{p}.", v or {}) for p, v in by_profile.items())):
-        for stage in section:
-            if stage not in VARIANT_STAGES:
-                raise ConfigError(f"variants.{variant}.{name}{stage}: a variant may change only {', '.join(VARIANT_STAGES)}")
+        for key in section:
+            if key not in VARIANT_SECTIONS:
+                raise ConfigError(f"variants.{variant}.{name}{key}: a variant may change only {', '.join(VARIANT_SECTIONS)}")
     for profile in by_profile:
         if profile not in (config.get("profiles") or {}):
             raise ConfigError(f"variants.{variant}.profiles.{profile}: unknown profile")
@@ -131,102 +139,74 @@ def variant_names(config: dict) -> tuple[str, ...]:
 
 
 def stage_dict(config: dict, stage: str, subject: str | None = None, variant: str | None = None) -> dict:
-    """The merged raw dict for a stage (defaults <- profile <- subject overrides <- variant)."""
-    if stage not in STAGES:
-        raise ConfigError(f"unknown stage {stage!r}")
+    """The merged raw dict of a section (defaults <- profile <- subject facts and overrides <- variant),
+    with the sub-sections it inherits (INHERITS) resolved over their base section."""
+    if stage not in SECTIONS:
+        raise ConfigError(f"unknown config section {stage!r}")
     merged = dict(config.get(stage) or {})
     if subject is not None:
-        sub = subject_config(config, subject)
-        if sub.profile:
-            profile = config["profiles"][sub.profile] or {}
-            for key in profile:
-                if key not in STAGES:
-                    raise ConfigError(f"profiles.{sub.profile}.{key}: unknown stage")
-            merged = deep_merge(merged, profile.get(stage))
-        for fact, (target, *keys) in SUBJECT_FACTS.items():
-            value = getattr(sub, fact)
-            if target == stage and value:
-                for key in reversed(keys):
-                    value = {key: value}
-                merged = deep_merge(merged, value)
-        merged = deep_merge(merged, sub.overrides.get(stage))
+        merged = _subject_layers(config, stage, subject, merged)
     if variant is not None:
         merged = deep_merge(merged, variant_overlay(config, variant, subject).get(stage))
+    for (section, key), base in INHERITS.items():
+        if section == stage:
+            merged[key] = deep_merge(stage_dict(config, base, subject, variant), merged.get(key))
     return merged
+
+
+def _subject_layers(config: dict, stage: str, subject: str, merged: dict) -> dict:
+    """`merged` <- the subject's profile <- its facts (SUBJECT_FACTS) <- its overrides."""
+    sub = subject_config(config, subject)
+    if sub.profile:
+        profile = config["profiles"][sub.profile] or {}
+        for key in profile:
+            if key not in SECTIONS:
+                raise ConfigError(f"profiles.{sub.profile}.{key}: unknown section")
+        merged = deep_merge(merged, profile.get(stage))
+    for fact, (target, *keys) in SUBJECT_FACTS.items():
+        value = getattr(sub, fact)
+        if target == stage and value:
+            for key in reversed(keys):
+                value = {key: value}
+            merged = deep_merge(merged, value)
+    return deep_merge(merged, sub.overrides.get(stage))
 
 
 def stage_config(config: dict, stage: str, subject: str | None = None, variant: str | None = None):
     """The typed, validated config of `stage` for `subject` (under a named variant)."""
-    return from_dict(stage_class(stage), stage_dict(config, stage, subject, variant), prefix=stage)
+    return from_dict(section_class(stage), stage_dict(config, stage, subject, variant), prefix=stage)
 
 
 def validate(config: dict) -> None:
-    """Check the whole config: unknown top-level sections, every stage for every subject."""
+    """Check the whole config: unknown top-level sections, every section for every subject."""
     for key in config:
-        if key not in STAGES and key not in RESERVED:
+        if key not in SECTIONS and key not in RESERVED:
             raise ConfigError(f"unknown top-level config section {key!r}")
     from_dict(PathsConfig, config.get("paths"), prefix="paths")
     bench_config(config)
-    for stage in STAGES:
-        stage_config(config, stage)
+    for section in SECTIONS:
+        stage_config(config, section)
     variants = variant_names(config)
     for subject in config.get("subjects") or {}:
-        for stage in STAGES:
-            stage_config(config, stage, subject)
+        for section in SECTIONS:
+            stage_config(config, section, subject)
         for variant in variants:
-            for stage in VARIANT_STAGES:
-                stage_config(config, stage, subject, variant)
+            for section in VARIANT_SECTIONS:
+                stage_config(config, section, subject, variant)
 
 
-# Config keys that name files or folders relative to the repository root. The rules run inside
-# results/, so the workflow hands them to the stages as absolute paths.
-PATH_KEYS: dict[str, tuple[str, ...]] = {
-    "diffusion": ("base_model", "controlnet"),
-    "body": ("smplx_path",),
-    "segment": ("sam_path",),
-    "captions": ("model",),
-    "evaluate": ("clip_path", "dino_path", "lpips_path"),
-}
-
-
-def anchored(stage: str, raw: dict, root: Path) -> dict:
-    """`raw` with its repository-relative paths made absolute (hub ids and "tiny" stay as they are)."""
-    out = dict(raw)
-    for key in PATH_KEYS.get(stage, ()):
-        value = out.get(key)
-        if isinstance(value, str) and value and not Path(value).expanduser().is_absolute() and (root / value).exists():
-            out[key] = str((root / value).resolve())
-    return out
-
-
-def digest(resolved: Any) -> str:
-    """A short, stable digest of a stage's resolved config: what the workflow tracks, so a
-    rerun reason stays one line."""
-    return config_hash(resolved)[:10]
-
-
-def flatten(tree: Any, prefix: str) -> dict[str, Any]:
-    """Nested mappings -> {"a.b.c": leaf}; lists are leaves, empty mappings have no keys."""
-    if not isinstance(tree, dict):
-        return {prefix: tree}
-    out: dict[str, Any] = {}
-    for key, value in tree.items():
-        out.update(flatten(value, f"{prefix}.{key}"))
-    return out
-
-
-def config_changes(stage: str, old: dict, new: dict) -> list[str]:
-    """What changed between two resolved configs of `stage`, one "key: old -> new" per key.
-    Both are typed first, so a default written out explicitly is no change."""
-    def typed(raw: dict) -> dict:
-        try:
-            return to_dict(from_dict(stage_class(stage), raw, prefix=stage))
-        except ConfigError:  # a record from an older schema: compare it as written
-            return raw
-
-    before, after = flatten(typed(old), stage), flatten(typed(new), stage)
-    return [
-        f"{key}: {before.get(key, '(unset)')!r} -> {after.get(key, '(unset)')!r}"
-        for key in sorted(set(before) | set(after))
-        if before.get(key) != after.get(key)
-    ]
+def load_yaml(path: str | Path) -> dict:
+    """A YAML config file (config/config.yaml, an overlay) as a mapping, outside Snakemake."""
+    path = Path(path)
+    try:
+        with open(path) as fh:
+            data = yaml.safe_load(fh)
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: config file not found") from None
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not valid YAML ({exc})") from None
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: top level must be a mapping")
+    return data

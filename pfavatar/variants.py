@@ -1,55 +1,35 @@
 """Ablation variants as workflow objects: where each stage of a (variant, subject) lives.
 
-A variant (config `variants.<name>`) overlays stage settings last (see `settings.stage_dict`).
-A stage whose own settings and every upstream stage's are the same under the variant as by
+A variant (config `variants.<name>`) overlays section settings last (see `settings.stage_dict`).
+A stage whose own sections and every upstream stage's are the same under the variant as by
 default is not run again: its output path is the default one (`controlbooth/<subject>`), shared
 by every variant that leaves it alone; otherwise the variant's own copy runs under
-`variants/<variant>/<folder>/<subject>`. Preprocessing and the synthetic album are never
-changed by a variant (`settings.VARIANT_STAGES`), so they are always shared.
+`variants/<variant>/<folder>/<subject>`. What each stage reads and where it comes from is its
+row of the stage table (`pfavatar.stages`); a variant may change only `settings.VARIANT_SECTIONS`,
+so preprocessing and the synthetic album are always shared.
 """
 
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
 
 from pfavatar import settings
+from pfavatar.stages import GLOBAL, STAGES, VARIANT_STAGES
 
 
-@dataclass(frozen=True)
-class StageNode:
-    folder: str  # output folder under results/ (and under variants/<variant>/)
-    sections: tuple[str, ...]  # config it reads: "stage" or "stage.key.key" (a sub-section)
-    upstream: tuple[str, ...]  # the variant-routable stages it reads outputs of
-
-
-# The per-subject stages downstream of preprocessing, in workflow order.
-STAGES: dict[str, StageNode] = {
-    "controlbooth": StageNode("controlbooth", ("controlbooth", "diffusion", "priors", "body"), ()),
-    "bodyfit": StageNode("bodyfit", ("boothavatar.album.fit", "body"), ()),
-    "boothavatar": StageNode("boothavatar", ("boothavatar", "nerf", "body", "diffusion"), ("controlbooth", "bodyfit")),
-    "render": StageNode("avatar", ("render", "nerf", "body"), ("boothavatar", "bodyfit", "controlbooth")),
-    "evaluate_samples": StageNode("evaluate/samples", ("evaluate", "controlbooth", "diffusion", "body"), ("controlbooth",)),
-    "evaluate_avatar": StageNode("evaluate/avatar", ("evaluate", "body"), ("render",)),
-}
-
-
-def _section(config: dict, dotted: str, subject: str, variant: str | None):
-    stage, *keys = dotted.split(".")
-    value = settings.stage_dict(config, stage, subject, variant)
-    for key in keys:
-        value = (value or {}).get(key)
-    return value
-
-
-def stage_key(config: dict, stage: str, subject: str, variant: str | None) -> str:
-    """Everything that determines `stage`'s output: its settings and its upstream stages' keys."""
-    node = STAGES[stage]
-    key = {
-        "sections": {s: _section(config, s, subject, variant) for s in node.sections},
-        "upstream": {u: stage_key(config, u, subject, variant) for u in node.upstream},
-    }
-    return json.dumps(key, sort_keys=True)
+def stage_key(config: dict, stage: str, subject: str, variant: str | None, _memo: dict | None = None) -> str:
+    """Everything that determines `stage`'s output: the sections its row reads (at their scope) and
+    its upstream stages' keys."""
+    memo = {} if _memo is None else _memo
+    if stage not in memo:
+        row = STAGES[stage]
+        who = (subject, variant)
+        memo[stage] = json.dumps({
+            "sections": {s: settings.stage_dict(config, s, *((None,) if scope == GLOBAL else who))
+                         for s, scope in row.reads.items()},
+            "upstream": {u: stage_key(config, u, subject, variant, memo) for u in row.upstream},
+        }, sort_keys=True)
+    return memo[stage]
 
 
 def is_shared(config: dict, stage: str, subject: str, variant: str | None) -> bool:
@@ -57,16 +37,23 @@ def is_shared(config: dict, stage: str, subject: str, variant: str | None) -> bo
 
 
 def stage_path(config: dict, stage: str, subject: str, variant: str | None) -> str:
-    """Output path (relative to results/) of `stage` for the subject under the variant."""
+    """Output path (relative to results/) of a variant stage for the subject under the variant."""
+    if stage not in VARIANT_STAGES:
+        raise KeyError(f"{stage} has no variant copy; variant stages: {', '.join(VARIANT_STAGES)}")
     folder = STAGES[stage].folder
     if is_shared(config, stage, subject, variant):
         return f"{folder}/{subject}"
     return f"variants/{variant}/{folder}/{subject}"
 
 
+def routes(config: dict, subject: str, variant: str | None) -> dict[str, str]:
+    """{stage: output path} of every variant stage of a subject under the variant."""
+    return {st: stage_path(config, st, subject, variant) for st in VARIANT_STAGES}
+
+
 def plan(config: dict, subjects: tuple[str, ...], variants: tuple[str, ...]) -> dict:
     """{variant: {subject: {stage: path}}} and the stage-run counts with and without sharing."""
-    routes = {v: {s: {st: stage_path(config, st, s, v) for st in STAGES} for s in subjects} for v in variants}
-    distinct = {p for v in routes.values() for s in v.values() for p in s.values()}
-    return {"routes": routes, "stage_runs_shared": len(distinct),
-            "stage_runs_unshared": len(variants) * len(subjects) * len(STAGES)}
+    table = {v: {s: routes(config, s, v) for s in subjects} for v in variants}
+    distinct = {p for v in table.values() for s in v.values() for p in s.values()}
+    return {"routes": table, "stage_runs_shared": len(distinct),
+            "stage_runs_unshared": len(variants) * len(subjects) * len(VARIANT_STAGES)}

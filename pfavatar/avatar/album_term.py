@@ -29,7 +29,7 @@ from annotated_types import Ge, Interval
 
 from pfavatar.avatar.photo_params import AppearanceConfig, PhotoParams, RefineConfig
 from pfavatar.avatar.photo_rays import PERSON, PhotoSource, RayBatch, composite_rays
-from pfavatar.body.fit import AlbumFit, FitConfig
+from pfavatar.body.fit import AlbumFit
 from pfavatar.body.posed_space import PosedSpace
 from pfavatar.config import Count, NonNegative, NonNegativeInt, Positive
 from pfavatar.io.images import read_image
@@ -42,7 +42,6 @@ class AlbumConfig:
     """The album's own pixels as a loss (beyond the paper; TeCH does this for one image)."""
 
     enabled: bool = True  # photometric + silhouette loss on fitted album photos (false = ablation)
-    fit: FitConfig = field(default_factory=FitConfig)
     resolution: NonNegativeInt = 0  # photos are used at this longer side (px); 0 = the working copy's own size
     samples_per_ray: Annotated[int, Ge(2)] = 48  # stratified samples along each ray, over the stretch where it passes near the posed body
     max_distance: Positive = 0.04  # samples farther than this from the posed body's surface are empty (m)

@@ -26,7 +26,8 @@ from torch import nn
 from pfavatar.avatar.schedules import Schedulable, ScheduleConfig, value_at
 from pfavatar.avatar.trainer import BoothAvatar, BoothAvatarConfig, PromptConfig, TrainConfig, WeightsConfig
 from pfavatar.body.outfit_regions import OutfitRegion, outfit_mask
-from pfavatar.config import SAFE_NAME, Count, Fraction, NonNegative, NonNegativeInt
+from pfavatar.config import Count, Fraction, NonNegative, NonNegativeInt
+from pfavatar.names import SAFE_NAME
 from pfavatar.nerf.config import NerfConfig, OccupancyConfig
 from pfavatar.nerf.field import AvatarField
 from pfavatar.nerf.occupancy import OccupancyGrid

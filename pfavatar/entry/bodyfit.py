@@ -121,7 +121,7 @@ def main(argv=None):
     p.add_argument("--out", required=True)
     args = p.parse_args(argv)
     common.start(args)
-    cfg = common.parse_params(FitConfig, args.params, "boothavatar.album.fit")
+    cfg = common.parse_params(FitConfig, args.params, "bodyfit")
     body_cfg = from_dict(BodyConfig, json.loads(args.body), prefix="body")
     started = time.time()
     data_root = Path(args.data_root)
@@ -131,7 +131,7 @@ def main(argv=None):
     gt_root = synthetic_root(Path(args.album))
     for key, wanted in (("source", cfg.source != "fitted"), ("given", cfg.given != "nothing")):
         if wanted and gt_root is None:
-            raise ConfigError(f"boothavatar.album.fit.{key}: {getattr(cfg, key)} needs a synthetic album with ground truth; "
+            raise ConfigError(f"bodyfit.{key}: {getattr(cfg, key)} needs a synthetic album with ground truth; "
                               f"{args.album} has none")
     if cfg.source == "ground_truth":
         from pfavatar.synth.generator import ground_truth_fit

@@ -3,7 +3,7 @@
 import time
 from pathlib import Path
 
-from pfavatar.config import check_subject_name
+from pfavatar.names import check_subject_name
 from pfavatar.entry import common
 from pfavatar.io.atomic import atomic_dir, write_json
 from pfavatar.synth.generator import album_seed, generate

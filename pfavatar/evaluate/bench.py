@@ -20,22 +20,22 @@ from pathlib import Path
 
 # Per-subject rules timed, in workflow order (`synth` is timed under the album's name).
 STAGES = ("synth", "ingest", "segment", "pose", "crops", "captions", "prep", "controlbooth", "bodyfit",
-          "boothavatar", "render")
-# column -> (file under results/ with {render} / {bodyfit} = the stage's output folder, JSON path, Markdown format)
+          "boothavatar", "avatar")
+# column -> (file under results/ with {avatar} / {bodyfit} = the stage's output folder, JSON path, Markdown format)
 FIGURES: dict[str, tuple[str, tuple[str, ...], str]] = {
-    "psnr": ("{render}/evaluation.json", ("avatar", "mean", "psnr"), "{:.2f}"),
-    "psnr_union": ("{render}/evaluation.json", ("avatar", "mean", "psnr_union"), "{:.2f}"),
-    "psnr_puzzle": ("{render}/evaluation.json", ("avatar", "puzzle", "psnr"), "{:.2f}"),
-    "ssim": ("{render}/evaluation.json", ("avatar", "mean", "ssim"), "{:.3f}"),
-    "lpips": ("{render}/evaluation.json", ("avatar", "mean", "lpips"), "{:.3f}"),
-    "mask_iou": ("{render}/evaluation.json", ("avatar", "mean", "mask_iou"), "{:.3f}"),
-    "body_psnr": ("{render}/evaluation.json", ("body_init", "mean", "psnr"), "{:.2f}"),
-    "body_psnr_union": ("{render}/evaluation.json", ("body_init", "mean", "psnr_union"), "{:.2f}"),
-    "body_mask_iou": ("{render}/evaluation.json", ("body_init", "mean", "mask_iou"), "{:.3f}"),
-    "holdout_psnr": ("{render}/evaluation.json", ("holdout", "avatar", "mean", "psnr"), "{:.2f}"),
-    "holdout_ssim": ("{render}/evaluation.json", ("holdout", "avatar", "mean", "ssim"), "{:.3f}"),
-    "holdout_lpips": ("{render}/evaluation.json", ("holdout", "avatar", "mean", "lpips"), "{:.3f}"),
-    "holdout_body_psnr": ("{render}/evaluation.json", ("holdout", "body_init", "mean", "psnr"), "{:.2f}"),
+    "psnr": ("{avatar}/evaluation.json", ("avatar", "mean", "psnr"), "{:.2f}"),
+    "psnr_union": ("{avatar}/evaluation.json", ("avatar", "mean", "psnr_union"), "{:.2f}"),
+    "psnr_puzzle": ("{avatar}/evaluation.json", ("avatar", "puzzle", "psnr"), "{:.2f}"),
+    "ssim": ("{avatar}/evaluation.json", ("avatar", "mean", "ssim"), "{:.3f}"),
+    "lpips": ("{avatar}/evaluation.json", ("avatar", "mean", "lpips"), "{:.3f}"),
+    "mask_iou": ("{avatar}/evaluation.json", ("avatar", "mean", "mask_iou"), "{:.3f}"),
+    "body_psnr": ("{avatar}/evaluation.json", ("body_init", "mean", "psnr"), "{:.2f}"),
+    "body_psnr_union": ("{avatar}/evaluation.json", ("body_init", "mean", "psnr_union"), "{:.2f}"),
+    "body_mask_iou": ("{avatar}/evaluation.json", ("body_init", "mean", "mask_iou"), "{:.3f}"),
+    "holdout_psnr": ("{avatar}/evaluation.json", ("holdout", "avatar", "mean", "psnr"), "{:.2f}"),
+    "holdout_ssim": ("{avatar}/evaluation.json", ("holdout", "avatar", "mean", "ssim"), "{:.3f}"),
+    "holdout_lpips": ("{avatar}/evaluation.json", ("holdout", "avatar", "mean", "lpips"), "{:.3f}"),
+    "holdout_body_psnr": ("{avatar}/evaluation.json", ("holdout", "body_init", "mean", "psnr"), "{:.2f}"),
     "pa_mpjpe_mm": ("{bodyfit}/fit_accuracy.json", ("mean", "pa_mpjpe_mm"), "{:.1f}"),
     "mpjpe_mm": ("{bodyfit}/fit_accuracy.json", ("mean", "mpjpe_mm"), "{:.1f}"),
     "rotation_error_deg": ("{bodyfit}/fit_accuracy.json", ("mean", "rotation_error_deg"), "{:.1f}"),
@@ -44,8 +44,8 @@ FIGURES: dict[str, tuple[str, tuple[str, ...], str]] = {
     "shape_vertex_error_scaled_mm": ("{bodyfit}/fit_accuracy.json", ("mean", "shape_vertex_error_scaled_mm"), "{:.1f}"),
     "height_ratio": ("{bodyfit}/fit_accuracy.json", ("mean", "height_ratio"), "{:.3f}"),
     "fit_silhouette_iou": ("{bodyfit}/fit_accuracy.json", ("mean", "silhouette_iou"), "{:.3f}"),
-    "refined_pa_mpjpe_mm": ("{render}/evaluation.json", ("fit_refined", "mean", "pa_mpjpe_mm"), "{:.1f}"),
-    "refined_rotation_error_deg": ("{render}/evaluation.json", ("fit_refined", "mean", "rotation_error_deg"), "{:.1f}"),
+    "refined_pa_mpjpe_mm": ("{avatar}/evaluation.json", ("fit_refined", "mean", "pa_mpjpe_mm"), "{:.1f}"),
+    "refined_rotation_error_deg": ("{avatar}/evaluation.json", ("fit_refined", "mean", "rotation_error_deg"), "{:.1f}"),
 }
 # column -> (figure, minus figure): the avatar's gain over the untextured fitted body it starts from
 GAINS = {"gain_psnr": ("psnr", "body_psnr"), "gain_psnr_union": ("psnr_union", "body_psnr_union")}
@@ -53,7 +53,7 @@ TIME_COLUMNS = tuple(f"time_{stage}_s" for stage in STAGES) + ("time_total_s",)
 COLUMNS = ("track", "subject", *FIGURES, *GAINS, *TIME_COLUMNS)
 LABELS = ("track", "subject")
 # The stages a track routes (pfavatar.variants), and the default output folder of each.
-ROUTED = {"controlbooth": "controlbooth/{s}", "bodyfit": "bodyfit/{s}", "boothavatar": "boothavatar/{s}", "render": "avatar/{s}"}
+ROUTED = {"controlbooth": "controlbooth/{s}", "bodyfit": "bodyfit/{s}", "boothavatar": "boothavatar/{s}", "avatar": "avatar/{s}"}
 NA = "n/a"
 
 Row = dict[str, str | float | None]

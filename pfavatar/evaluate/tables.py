@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from pfavatar.evaluate.bench import stage_seconds
-from pfavatar.variants import STAGES
+from pfavatar.stages import VARIANT_STAGES
 
 NA = "n/a"
 IDENTITY = tuple((m, p) for m in ("clip_i", "dino", "clip_t") for p in ("body", "head"))
@@ -86,7 +86,7 @@ PAPER = {
 ABLATIONS = (("full", "Full"), ("no_head_data", "w/o Head Part Data"), ("dreambooth", "w/o ControlBooth (DreamBooth)"),
              ("vanilla_sds", "w/o 3D-SDS (vanilla SDS)"), ("no_geo", "w/o L_geo"),
              ("single_resolution", "w/o Multi-sampling (one resolution)"), ("no_album", "w/o album term (ours only)"))
-TIMED = tuple(STAGES)  # the variant-routable stages, in workflow order
+TIMED = VARIANT_STAGES  # the stages a variant runs again, in workflow order
 
 
 def _load(path: Path) -> dict | None:
@@ -170,8 +170,8 @@ def _avatar_image(r, v, s):
 
 
 def _body_init_image(r, v, s):
-    """The body-only baseline: the render rule's score of the untrained field."""
-    path = r.record(v, s)["routes"].get("render")
+    """The body-only baseline: the avatar rule's score of the untrained field."""
+    path = r.record(v, s)["routes"].get("avatar")
     return image_figures((_load(r.results / path / "evaluation.json") or {}).get("body_init") if path else None)
 
 

@@ -36,4 +36,4 @@ set-resources:
     mem_mb: 32000
 set-threads:
   bodyfit: 4
-  render: 4
+  avatar: 4

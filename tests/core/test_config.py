@@ -5,9 +5,11 @@ from typing import Literal
 import pytest
 
 from pfavatar import settings
-from pfavatar.config import check_subject_name, from_dict, load_yaml, to_dict
+from pfavatar.config import from_dict, to_dict
+from pfavatar.names import check_subject_name
 from pfavatar.errors import ConfigError
-from pfavatar.stages import STAGES, stage_class
+from pfavatar.sections import SECTIONS, section_class
+from pfavatar.settings import load_yaml
 from support import ROOT
 
 
@@ -52,8 +54,8 @@ def test_config_yaml_documents_every_option_with_its_default():
     config = load_yaml(ROOT / "config" / "config.yaml")
     settings.validate(config)
     text = (ROOT / "config" / "config.yaml").read_text()
-    for stage in STAGES:
-        cls = stage_class(stage)
+    for stage in SECTIONS:
+        cls = section_class(stage)
         section = config.get(stage) or {}
         fields = {f.name for f in dataclasses.fields(cls)}
         assert set(section) == fields, f"{stage}: config.yaml lacks {sorted(fields - set(section))}"
@@ -63,7 +65,7 @@ def test_config_yaml_documents_every_option_with_its_default():
     for line in text.splitlines():
         if line and not line[0].isspace() and not line.startswith("#"):
             section = line.split(":")[0]
-        elif section in STAGES and line.startswith("  ") and not line.startswith("   "):
+        elif section in SECTIONS and line.startswith("  ") and not line.startswith("   "):
             key = line.split("#")[0].strip()
             if key and not key.endswith(":"):
                 assert "#" in line, f"undocumented option in {section}: {line!r}"
@@ -79,7 +81,7 @@ def test_profile_and_subject_overrides_merge_in_order():
     assert cfg.hands is False and cfg.min_visibility == 0.7
     with pytest.raises(ConfigError, match="unknown profile"):
         settings.subject_config({"subjects": {"s": {"profile": "nope"}}}, "s")
-    with pytest.raises(ConfigError, match="overrides.posee: unknown stage"):
+    with pytest.raises(ConfigError, match="overrides.posee: unknown section"):
         settings.subject_config({"subjects": {"s": {"overrides": {"posee": {}}}}}, "s")
 
 
@@ -98,7 +100,7 @@ def test_bench_sets_are_checked():
 
 
 def test_config_changes_name_each_changed_key():
-    from pfavatar.settings import config_changes
+    from pfavatar.tracking import config_changes
 
     old = {"sds": {"guidance_scale": 7.5}, "train": {"steps": 10}}
     new = {"sds": {"guidance_scale": 5.0}, "train": {"steps": 10, "seed": 0}}  # seed 0 is the default
@@ -132,3 +134,15 @@ def test_album_path_substitutes_results_and_defaults_to_the_data_folder(tmp_path
     assert album_path(cfg, "unlisted", root) == (root / "photos/unlisted/images").resolve()
     cfg["paths"]["results"] = str(tmp_path / "abs")
     assert album_path(cfg, "syn", root) == (tmp_path / "abs/data/synth/syn/images").resolve()
+
+
+def test_height_lands_in_bodyfit_and_reenact_fits_over_bodyfit():
+    config = {"bodyfit": {"pose_iters": 40}, "reenact": {"fit": {"fit_shape": False}},
+              "subjects": {"s": {"height_m": 1.71}}, "variants": {"v": {"bodyfit": {"given": "stature"}}}}
+    assert settings.stage_config(config, "bodyfit", "s").height_m == 1.71
+    assert settings.stage_config(config, "bodyfit").height_m == 0.0
+    fit = settings.stage_config(config, "reenact", "s").fit
+    assert (fit.pose_iters, fit.fit_shape, fit.height_m) == (40, False, 1.71)  # bodyfit's keys, reenact's on top
+    assert settings.stage_config(config, "bodyfit", "s", "v").given == "stature"
+    with pytest.raises(ConfigError, match="a variant may change only bodyfit, "):
+        settings.variant_overlay({"variants": {"v": {"reenact": {}}}}, "v")

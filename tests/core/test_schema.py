@@ -7,7 +7,7 @@ from snakemake.exceptions import WorkflowError
 from snakemake.utils import validate
 
 from pfavatar import schema, settings
-from pfavatar.config import load_yaml
+from pfavatar.settings import load_yaml
 from pfavatar.errors import ConfigError
 from support import ROOT
 

@@ -75,7 +75,7 @@ def test_tracks_are_row_groups_read_from_their_routes(results):
     _write(results / "variants" / "height" / "avatar" / "a" / "evaluation.json", _evaluation(23.0))
     _write(results / "variants" / "height" / "bodyfit" / "a" / "fit_accuracy.json", _accuracy(30.0))
     _write(results / "benchmarks" / "variants" / "height" / "bodyfit" / "a.tsv", "s\n7.5\n")
-    own = {"render": "variants/height/avatar/a", "bodyfit": "variants/height/bodyfit/a", "boothavatar": "variants/height/boothavatar/a"}
+    own = {"avatar": "variants/height/avatar/a", "bodyfit": "variants/height/bodyfit/a", "boothavatar": "variants/height/boothavatar/a"}
     rows = bench_rows(results, {"a": "a"}, {"blind": {}, "height": {"a": own}})
     assert [(r["track"], r["subject"]) for r in rows] == [("blind", "a"), ("blind", "mean"), ("height", "a"), ("height", "mean")]
     blind, height = rows[0], rows[2]
@@ -101,8 +101,8 @@ def test_dry_run_lists_every_stage_of_every_subject(tmp_path):
     out = proc.stdout + proc.stderr
     assert planned_jobs(out) == {
         "synth", "ingest", "segment", "pose", "crops", "captions", "prep", "prior_poses", "priors",
-        "controlbooth", "bodyfit", "boothavatar", "render", "bench",
-        "bodyfit_variant", "boothavatar_variant", "render_variant",  # the height and gt_body tracks
+        "controlbooth", "bodyfit", "boothavatar", "avatar", "bench",
+        "bodyfit_variant", "boothavatar_variant", "avatar_variant",  # the height and gt_body tracks
     }
     assert all(f"avatar/synth5_{x}" in out for x in "abcde")
     for track in ("height", "gt_body"):  # blind is the default run; no track retrains ControlBooth

@@ -23,11 +23,11 @@ def _write(path, obj):
 
 
 def _micro(results):
-    """full: everything the default run's; no_geo: its own boothavatar/render/evaluate_avatar."""
+    """full: everything the default run's; no_geo: its own boothavatar/avatar/evaluate_avatar."""
     for i, s in enumerate(SUBJECTS):
         default = {"controlbooth": f"controlbooth/{s}", "bodyfit": f"bodyfit/{s}", "boothavatar": f"boothavatar/{s}",
-                   "render": f"avatar/{s}", "evaluate_samples": f"evaluate/samples/{s}", "evaluate_avatar": f"evaluate/avatar/{s}"}
-        own = {k: (f"variants/no_geo/{v}" if k in ("boothavatar", "render", "evaluate_avatar") else v) for k, v in default.items()}
+                   "avatar": f"avatar/{s}", "evaluate_samples": f"evaluate/samples/{s}", "evaluate_avatar": f"evaluate/avatar/{s}"}
+        own = {k: (f"variants/no_geo/{v}" if k in ("boothavatar", "avatar", "evaluate_avatar") else v) for k, v in default.items()}
         _write(results / "variants/full" / f"{s}.json", {"routes": default})
         _write(results / "variants/no_geo" / f"{s}.json", {"routes": own})
         _write(results / default["evaluate_samples"] / "evaluation.json",
@@ -38,9 +38,9 @@ def _micro(results):
                 "image": {"puzzle": {"psnr": psnr, "ssim": 0.9, "lpips": None},
                           "mean": {"psnr": psnr - 5, "ssim": 0.8, "lpips": None, "psnr_union": psnr - 8, "ssim_union": 0.5,
                                    "lpips_union": None, "mask_iou": 0.85}}})
-        _write(results / default["render"] / "evaluation.json", {"body_init": {"puzzle": {"psnr": 15.0, "ssim": 0.8}, "mean": {}}})
+        _write(results / default["avatar"] / "evaluation.json", {"body_init": {"puzzle": {"psnr": 15.0, "ssim": 0.8}, "mean": {}}})
         for rule, secs in (("boothavatar", 100.0), ("variants/no_geo/boothavatar", 80.0), ("controlbooth", 20.0),
-                           ("variants/no_geo/render", 10.0), ("variants/no_geo/evaluate_avatar", 5.0)):
+                           ("variants/no_geo/avatar", 10.0), ("variants/no_geo/evaluate_avatar", 5.0)):
             (results / "benchmarks" / rule).mkdir(parents=True, exist_ok=True)
             (results / "benchmarks" / rule / f"{s}.tsv").write_text(f"s\th:m:s\n{secs + i}\t0:01:40\n")
 
@@ -84,7 +84,7 @@ def test_tables_formats_captions_and_timing(tables):
     timing = _rows(tables / "timing.csv")
     assert float(timing["no_geo"]["boothavatar"]) == pytest.approx(80.5)
     assert float(timing["no_geo"]["added"]) == pytest.approx(80.5 + 10.5 + 5.5)  # its own runs; the rest is the default's
-    assert timing["full"]["render"] == "n/a"  # no benchmark file: not a guess
+    assert timing["full"]["avatar"] == "n/a"  # no benchmark file: not a guess
     assert timing["full"]["added"] == "0.0"
     tmd = (tables / "timing.md").read_text()
     assert "20.5 (default run)" in tmd and "18 with sharing, 24 without" in tmd

@@ -7,8 +7,9 @@ import pytest
 
 from pfavatar import settings
 from pfavatar import variants as plan
-from pfavatar.config import load_yaml
+from pfavatar.settings import load_yaml
 from pfavatar.errors import ConfigError
+from pfavatar.stages import STAGES, VARIANT_STAGES
 from support import ROOT, run_snakemake
 
 CONFIG = load_yaml(ROOT / "config/config.yaml")
@@ -38,15 +39,15 @@ def test_bad_variants_name_the_key(overlay, message):
 
 def test_routes_share_what_a_variant_leaves_alone():
     routes = plan.plan(CONFIG, ("demo",), ALL)["routes"]
-    assert set(routes["full"]["demo"].values()) == {f"{n.folder}/demo" for n in plan.STAGES.values()}
+    assert set(routes["full"]["demo"].values()) == {f"{STAGES[n].folder}/demo" for n in VARIANT_STAGES}
     no_geo = routes["no_geo"]["demo"]
     assert no_geo["controlbooth"] == "controlbooth/demo" and no_geo["bodyfit"] == "bodyfit/demo"
     assert no_geo["evaluate_samples"] == "evaluate/samples/demo"
-    assert no_geo["boothavatar"] == "variants/no_geo/boothavatar/demo" and no_geo["render"] == "variants/no_geo/avatar/demo"
+    assert no_geo["boothavatar"] == "variants/no_geo/boothavatar/demo" and no_geo["avatar"] == "variants/no_geo/avatar/demo"
     dreambooth = routes["dreambooth"]["demo"]
     assert dreambooth["controlbooth"] == "variants/dreambooth/controlbooth/demo"
     assert dreambooth["evaluate_samples"] == "variants/dreambooth/evaluate/samples/demo"
-    assert dreambooth["bodyfit"] == "bodyfit/demo"  # the body fit reads only boothavatar.album.fit and body
+    assert dreambooth["bodyfit"] == "bodyfit/demo"  # the body fit reads only bodyfit and body
     counts = plan.plan(CONFIG, ("demo",), ALL)
     assert (counts["stage_runs_shared"], counts["stage_runs_unshared"]) == (3 + 1 + 7 + 7 + 3 + 7, 7 * 6)
 
@@ -56,11 +57,11 @@ def test_tables_demo_dry_run_shares_upstream_stages(tmp_path):
     stats = dict(re.findall(r"^(\w+)\s+(\d+)$", proc.stdout.split("Job stats:", 1)[1], re.M))
     stats = {k: int(v) for k, v in stats.items()}
     once = ("synth", "ingest", "segment", "pose", "crops", "captions", "prep", "bodyfit", "controlbooth", "boothavatar",
-            "render", "evaluate_samples", "evaluate_avatar", "tables")
+            "avatar", "evaluate_samples", "evaluate_avatar", "tables")
     assert all(stats[r] == 1 for r in once), stats
     assert stats["priors"] == 2  # the ControlNet prior set and DreamBooth's class-prompt set
     assert stats["controlbooth_variant"] == 2 and stats["evaluate_samples_variant"] == 2  # no_head_data, dreambooth
     # 6 ablations change BoothAvatar; the height and gt_body tracks refit the body (blind is the default run)
-    assert stats["boothavatar_variant"] == stats["render_variant"] == stats["evaluate_avatar_variant"] == 6 + 2
+    assert stats["boothavatar_variant"] == stats["avatar_variant"] == stats["evaluate_avatar_variant"] == 6 + 2
     assert stats["variant"] == 7 + 3
     assert stats["bodyfit_variant"] == 2

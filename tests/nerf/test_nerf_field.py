@@ -95,7 +95,7 @@ def test_load_field_names_the_bad_file(tmp_path):
 def test_config_yaml_documents_the_defaults():
     from pathlib import Path
 
-    from pfavatar.config import load_yaml
+    from pfavatar.settings import load_yaml
     from pfavatar.nerf.config import NerfConfig
     from pfavatar.settings import stage_config
 

@@ -114,5 +114,5 @@ def test_dry_run_of_the_demo_avatar_lists_the_whole_chain(tmp_path):
     proc = run_snakemake(tmp_path / "results", ["avatar/demo"], flags=("-n",))
     assert planned_jobs(proc.stdout + proc.stderr) == {
         "synth", "ingest", "segment", "pose", "crops", "captions", "prep", "prior_poses", "priors",
-        "controlbooth", "bodyfit", "boothavatar", "render",
+        "controlbooth", "bodyfit", "boothavatar", "avatar",
     }

@@ -48,14 +48,14 @@ def test_second_run_has_nothing_to_do(chain):
 def test_body_shape_edit_plans_only_the_stages_that_read_the_body(chain, tmp_path):
     shape = edit(tmp_path, "subjects:\n  micro:\n    overrides: {body: {shape: {height: 0.6}}}\n")
     out = dry_run(chain, shape)
-    assert planned_jobs(out) == {"bodyfit", "boothavatar", "render"}
+    assert planned_jobs(out) == {"bodyfit", "boothavatar", "avatar"}
     assert "bodyfit/micro reruns for body config: body.shape.height: '(unset)' -> 0.6" in out
 
 
 def test_config_edit_reason_is_short_and_names_the_key(chain, tmp_path):
     guidance = edit(tmp_path, "boothavatar:\n  sds:\n    guidance_scale: 5.0\n")
     out = dry_run(chain, guidance)
-    assert planned_jobs(out) == {"boothavatar", "render"}
+    assert planned_jobs(out) == {"boothavatar", "avatar"}
     assert "boothavatar/micro reruns for boothavatar config: boothavatar.sds.guidance_scale: 7.5 -> 5.0" in out
     reasons = [line for line in out.splitlines() if line.strip().startswith("reason:")]
     assert reasons and sum(len(r) for r in reasons) < 1000, reasons

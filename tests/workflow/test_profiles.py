@@ -28,4 +28,4 @@ def test_local_gpu_profile_plans_the_chain(tmp_path):
     proc = run_snakemake(tmp_path / "results", ["avatar/demo"], flags=("-n", "--profile", str(ROOT / "profiles" / "local-gpu")))
     out = proc.stdout + proc.stderr
     assert "gpu=1" in job_resources(out, "boothavatar")
-    assert "render" in out
+    assert "rule avatar:" in out

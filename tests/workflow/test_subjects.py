@@ -15,7 +15,7 @@ def test_unconfigured_album_folder_plans_the_whole_chain(tmp_path, astronaut):
     out = proc.stdout + proc.stderr
     assert planned_jobs(out) == {
         "ingest", "segment", "pose", "crops", "captions", "prep", "prior_poses", "priors",
-        "controlbooth", "bodyfit", "boothavatar", "render",
+        "controlbooth", "bodyfit", "boothavatar", "avatar",
     }
     assert "subject 'solo' has no entry in config/config.yaml; using the defaults (class word 'person'" in out
     assert "priors/person_" in out

@@ -12,9 +12,9 @@ rule bodyfit:
     output:
         directory("bodyfit/{subject}"),
     params:
-        cfg=stage_json("boothavatar", section=("album", "fit")),
-        body=stage_json("body"),
-        digest=digests("boothavatar", "body", sections={"boothavatar": ("album", "fit")}),
+        cfg=stage_json("bodyfit"),
+        body=stage_json("bodyfit", "body"),
+        digest=digests("bodyfit"),
         album=album,
     conda:
         "../../envs/pfavatar.yaml"
@@ -39,10 +39,10 @@ rule boothavatar:
         directory("boothavatar/{subject}"),
     params:
         cfg=stage_json("boothavatar"),
-        nerf=stage_json("nerf"),
-        body=stage_json("body"),
-        backend=stage_json("diffusion"),
-        digest=digests("boothavatar", "nerf", "body", "diffusion"),
+        nerf=stage_json("boothavatar", "nerf"),
+        body=stage_json("boothavatar", "body"),
+        backend=stage_json("boothavatar", "diffusion"),
+        digest=digests("boothavatar"),
     conda:
         "../../envs/pfavatar.yaml"
     log:
@@ -61,7 +61,7 @@ rule boothavatar:
         " --out {output} --log {log}"
 
 
-rule render:
+rule avatar:
     input:
         avatar="boothavatar/{subject}",
         prep="prep/{subject}",
@@ -71,23 +71,23 @@ rule render:
     output:
         avatar_report("avatar/{subject}"),
     params:
-        cfg=stage_json("render"),
+        cfg=stage_json("avatar"),
         device=torch_device,
-        nerf=stage_json("nerf"),
-        body=stage_json("body"),
-        evaluate=stage_json("evaluate"),
-        digest=digests("render", "nerf", "body", "evaluate"),
+        nerf=stage_json("avatar", "nerf"),
+        body=stage_json("avatar", "body"),
+        evaluate=stage_json("avatar", "evaluate"),
+        digest=digests("avatar"),
         album=album,
     conda:
         "../../envs/pfavatar.yaml"
     log:
-        "logs/render/{subject}.log",
+        "logs/avatar/{subject}.log",
     benchmark:
-        "benchmarks/render/{subject}.tsv"
+        "benchmarks/avatar/{subject}.tsv"
     threads: 2
     resources:
         mem_mb=8000,
     shell:
-        "python -m pfavatar.entry.render --params {params.cfg:q} --nerf {params.nerf:q} --body {params.body:q}"
+        "python -m pfavatar.entry.avatar --params {params.cfg:q} --nerf {params.nerf:q} --body {params.body:q}"
         " --avatar {input.avatar} --prep {input.prep} --bodyfit {input.bodyfit} --controlbooth {input.controlbooth} --album {params.album:q}"
         " --evaluate {params.evaluate:q} --device {params.device} --threads {threads} --out {output} --log {log}"

@@ -10,8 +10,8 @@ rule bench:
     output:
         directory("bench/{bench_set}"),
     params:
-        subjects=lambda wc: json.dumps({s: synth_name(s) for s in bench_subjects(wc)}),
-        tracks=lambda wc: json.dumps(bench_routes(wc)),
+        subjects=bench_subjects,
+        tracks=bench_routes,
     conda:
         "../../envs/pfavatar.yaml"
     log:

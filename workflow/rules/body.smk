@@ -29,8 +29,8 @@ rule prior_poses:
     output:
         directory("prior_poses/{n}_{size}_{seed}"),
     params:
-        cfg=stage_json("body", subject=None),
-        digest=digests("body", subject=None),
+        cfg=stage_json("prior_poses"),
+        digest=digests("prior_poses"),
     conda:
         "../../envs/pfavatar.yaml"
     log:

@@ -14,10 +14,10 @@ rule priors:
         prior_set=r"[a-z0-9-]+_[0-9a-f]{10}",
     params:
         cfg=stage_json("priors", subject=prior_subject),
-        backend=stage_json("diffusion", subject=prior_subject),
-        digest=digests("priors", "diffusion", subject=prior_subject),
-        class_word=lambda wc: settings.subject_config(config, prior_subject(wc)[0]).class_word,
-        pose=lambda wc: str(settings.stage_config(config, "controlbooth", *prior_subject(wc)).pose_conditioning).lower(),
+        backend=stage_json("priors", "diffusion", subject=prior_subject),
+        digest=digests("priors", subject=prior_subject),
+        class_word=prior_class_word,
+        pose=prior_pose_conditioning,
     conda:
         "../../envs/pfavatar.yaml"
     log:
@@ -43,9 +43,9 @@ rule controlbooth:
                category="ControlBooth", subcategory="{subject}"),
     params:
         cfg=stage_json("controlbooth"),
-        backend=stage_json("diffusion"),
-        body=stage_json("body", subject=None),
-        digest=digests("controlbooth", "diffusion", "body", global_stages=("body",)),
+        backend=stage_json("controlbooth", "diffusion"),
+        body=stage_json("controlbooth", "body"),
+        digest=digests("controlbooth"),
         priors=lambda wc, input: f"--priors {input.priors}" if input.priors else "",
     conda:
         "../../envs/pfavatar.yaml"

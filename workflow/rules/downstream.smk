@@ -18,10 +18,10 @@ rule animate:
         directory("animate/{subject}/{motion}"),
     params:
         cfg=stage_json("animate"),
-        nerf=stage_json("nerf"),
+        nerf=stage_json("animate", "nerf"),
         device=torch_device,
-        body=stage_json("body"),
-        digest=digests("animate", "nerf", "body"),
+        body=stage_json("animate", "body"),
+        digest=digests("animate"),
         spec=lambda wc, input: input.motion[0] if input.motion else "walk",
     conda:
         "../../envs/pfavatar.yaml"
@@ -67,10 +67,10 @@ rule reenact:
         directory("reenact/{subject}/{video}"),
     params:
         cfg=stage_json("reenact"),
-        nerf=stage_json("nerf"),
+        nerf=stage_json("reenact", "nerf"),
         device=torch_device,
-        body=stage_json("body"),
-        digest=digests("reenact", "nerf", "body"),
+        body=stage_json("reenact", "body"),
+        digest=digests("reenact"),
         video=video_args,
     conda:
         "../../envs/pfavatar.yaml"

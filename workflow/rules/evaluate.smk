@@ -10,11 +10,11 @@ rule evaluate_samples:
     output:
         directory("evaluate/samples/{subject}"),
     params:
-        cfg=stage_json("evaluate"),
-        controlbooth=stage_json("controlbooth"),
-        backend=stage_json("diffusion"),
-        body=stage_json("body", subject=None),
-        digest=digests("evaluate", "controlbooth", "diffusion", "body", global_stages=("body",)),
+        cfg=stage_json("evaluate_samples"),
+        controlbooth=stage_json("evaluate_samples", "controlbooth"),
+        backend=stage_json("evaluate_samples", "diffusion"),
+        body=stage_json("evaluate_samples", "body"),
+        digest=digests("evaluate_samples"),
     conda:
         "../../envs/pfavatar.yaml"
     log:
@@ -40,10 +40,10 @@ rule evaluate_avatar:
     output:
         directory("evaluate/avatar/{subject}"),
     params:
-        cfg=stage_json("evaluate"),
-        body=stage_json("body"),
+        cfg=stage_json("evaluate_avatar"),
+        body=stage_json("evaluate_avatar", "body"),
         device=torch_device,
-        digest=digests("evaluate", "body"),
+        digest=digests("evaluate_avatar"),
         album=album,
     conda:
         "../../envs/pfavatar.yaml"

@@ -131,8 +131,8 @@ rule prep:
         report(directory("prep/{subject}"), patterns=["{name,contact_sheet}.png"], caption="../report/contact_sheet.rst",
                category="Preprocessing", subcategory="{subject}"),
     params:
-        token=lambda wc: settings.stage_config(config, "captions", wc.subject).token,
-        class_word=lambda wc: settings.subject_config(config, wc.subject).class_word,
+        token=caption_token,
+        class_word=class_word,
     conda:
         "../../envs/pfavatar.yaml"
     log:

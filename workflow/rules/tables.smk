@@ -9,9 +9,9 @@ rule tables:
         report(directory("tables/{table_set}"), patterns=["{name,table[1-4]|timing}.md"], caption="../report/tables.rst", category="Tables",
                subcategory="{table_set}"),
     params:
-        subjects=lambda wc: json.dumps(table_subjects(wc)),
-        variants=json.dumps(list(settings.table_variants(config))),
-        tracks=json.dumps(list(settings.bench_config(config).tracks)),
+        subjects=table_subjects,
+        variants=table_variants(),
+        tracks=table_tracks(),
         runs=stage_runs,
         backends=table_backends,
     conda:

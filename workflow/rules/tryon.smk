@@ -14,13 +14,13 @@ rule tryon:
     output:
         directory("tryon/{subject}/{edit}"),
     params:
-        cfg=tryon_json,
-        booth=stage_json("boothavatar"),
-        nerf=stage_json("nerf"),
-        body=stage_json("body"),
-        backend=stage_json("diffusion"),
-        render=stage_json("render"),
-        digest=tryon_digest,
+        cfg=stage_json("tryon", refine=tryon_edit),
+        booth=stage_json("tryon", "boothavatar"),
+        nerf=stage_json("tryon", "nerf"),
+        body=stage_json("tryon", "body"),
+        backend=stage_json("tryon", "diffusion"),
+        render=stage_json("tryon", "render"),
+        digest=digests("tryon", refine=tryon_edit),
         album=album,
     conda:
         "../../envs/pfavatar.yaml"

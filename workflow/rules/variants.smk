@@ -36,7 +36,7 @@ if VARIANTS:
         benchmark:
             "benchmarks/variants/{variant}/boothavatar/{subject}.tsv"
 
-    use rule render as render_variant with:
+    use rule avatar as avatar_variant with:
         input:
             avatar=routed("boothavatar"),
             prep="prep/{subject}",
@@ -46,9 +46,9 @@ if VARIANTS:
         output:
             avatar_report("variants/{variant}/avatar/{subject}", "{subject} ({variant})"),
         log:
-            "logs/variants/{variant}/render/{subject}.log",
+            "logs/variants/{variant}/avatar/{subject}.log",
         benchmark:
-            "benchmarks/variants/{variant}/render/{subject}.tsv"
+            "benchmarks/variants/{variant}/avatar/{subject}.tsv"
 
     use rule evaluate_samples as evaluate_samples_variant with:
         input:
@@ -63,7 +63,7 @@ if VARIANTS:
 
     use rule evaluate_avatar as evaluate_avatar_variant with:
         input:
-            avatar=routed("render"),
+            avatar=routed("avatar"),
             prep="prep/{subject}",
             album=synth_album,
         output:
@@ -90,5 +90,5 @@ if VARIANTS:
         resources:
             mem_mb=500,
         shell:
-            "python -m pfavatar.entry.variant_record --variant {wildcards.variant} --subject {wildcards.subject}"
+            "python -m pfavatar.entry.variant --variant {wildcards.variant} --subject {wildcards.subject}"
             " --routes {params.routes:q} --out {output} --log {log}"

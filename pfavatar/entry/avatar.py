@@ -1,4 +1,4 @@
-"""Rule `render`: the finished avatar -> avatar/<subject>/.
+"""Rule `avatar`: the finished avatar -> avatar/<subject>/ (its config section: `render`, what is rendered and exported).
 
 avatar.safetensors + avatar.json (the canonical NeRF), views/rgb_{000,090,180,270}.png and
 mask_*.png (512 px, GT protocol; gt_*.png the synthetic album's GT views), turntable.mp4,
@@ -133,7 +133,7 @@ def main(argv=None):
         summary_page(tmp / "summary.png", album, read_image(grid) if grid is not None and grid.is_file() else None,
                      [v["composite"] for v in views], [g[0] for g in gts] if gt_folder is not None else None,
                      read_image(src / "loss_curves.png"), lines)
-        write_json(tmp / "manifest.json", common.manifest("render", cfg, None, started, nerf=json.loads(args.nerf),
+        write_json(tmp / "manifest.json", common.manifest("avatar", cfg, None, started, nerf=json.loads(args.nerf),
                                                           evaluation=evaluation["avatar"]["mean"] if "avatar" in evaluation else None))
         if cfg.page:
             sheet = Path(args.prep) / "contact_sheet.png"
