@@ -100,9 +100,9 @@ def main():
                 from pfavatar.diffusion.guidance import GuidanceModel
 
                 backend = settings.stage_config(config, "diffusion", args.subject)
-                if backend.tiny_cache and not Path(backend.tiny_cache).is_absolute():
+                if backend.builtin_cache and not Path(backend.builtin_cache).is_absolute():
                     backend = from_dict(type(backend), {**settings.stage_dict(config, "diffusion", args.subject),
-                                                        "tiny_cache": str(results / backend.tiny_cache)}, "diffusion")
+                                                        "builtin_cache": str(results / backend.builtin_cache)}, "diffusion")
                 guidance = GuidanceModel.load(backend, results / "controlbooth" / args.subject if cfg.personalized else None,
                                               pose_conditioning=cfg.sds.skeleton, root=root)
             tr = BoothAvatar(cfg, nerf, body, guidance=guidance, album=album, class_word=meta["class_word"], token=meta["token"])

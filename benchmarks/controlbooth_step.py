@@ -39,7 +39,7 @@ def main() -> None:
     args = p.parse_args()
     if args.threads:
         torch.set_num_threads(args.threads)
-    backend = DiffusionConfig(base_model="random-sd15", controlnet="random-sd15", device=args.device, tiny_cache=args.cache)
+    backend = DiffusionConfig(base_model="random-sd15", controlnet="random-sd15", device=args.device, builtin_cache=args.cache)
     cuda = torch.cuda.is_available() and args.device in ("auto", "cuda")
     res = args.resolution or (512 if cuda else 128)
     steps = args.steps or (20 if cuda else 2)

@@ -266,7 +266,7 @@ def main(argv=None) -> list[dict]:
     p.add_argument("--json", default="", help="also write the rows here")
     args = p.parse_args(argv)
     plan = SMOKE if args.smoke else REAL
-    backend = DiffusionConfig(base_model=plan.backend, controlnet=plan.backend, device=args.device, tiny_cache=args.cache)
+    backend = DiffusionConfig(base_model=plan.backend, controlnet=plan.backend, device=args.device, builtin_cache=args.cache)
     device = device_of(backend)
     from pfavatar.body.config import build_body
 

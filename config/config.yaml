@@ -210,7 +210,7 @@ diffusion:                  # the diffusion backend shared by priors, controlboo
   variant: ""               # weight file variant, e.g. "fp16" ("" = full-precision files)
   device: auto              # the one device of every torch stage (diffusion, BoothAvatar, render, try-on, animate, reenact, evaluation): auto (cuda when available, else cpu) | cpu | cuda | cuda:N; an absent CUDA is an error, never a silent CPU run
   mixed_precision: auto     # auto (bf16 on CUDA, fp32 on CPU) | no | bf16 | fp16; trainable weights stay fp32
-  tiny_cache: cache/diffusion  # where the "tiny" backend is built once (relative to results/)
+  builtin_cache: cache/diffusion  # where the built-in random backends ("tiny", "random-sd15") are built once (relative to results/)
 
 priors:                     # CPPL prior images: frozen base model + ControlNet, shared per class word and setting -> priors/<class>_<hash>/
   num_images: 200           # prior images per class word and setting

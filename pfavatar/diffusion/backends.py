@@ -22,12 +22,14 @@ from typing import Iterator, Literal
 import torch
 
 from pfavatar.device import check_spec, resolve_device
-from pfavatar.diffusion import builtin
+from pfavatar.diffusion import builtin, random_sd15, tiny
 from pfavatar.errors import ConfigError, PfavatarError
 
 log = logging.getLogger(__name__)
 
 HUB_ID = re.compile(r"^[A-Za-z0-9][\w.-]*/[\w.-]+$")
+# Config value -> built-in random backend (built once under `builtin_cache`).
+BUILTIN: dict[str, builtin.RandomBackend] = {"tiny": tiny.TINY, "random-sd15": random_sd15.RANDOM_SD15}
 
 
 @dataclass(frozen=True)
@@ -40,7 +42,7 @@ class DiffusionConfig:
     variant: str = ""  # weight file variant, e.g. "fp16" ("" = the full-precision files)
     device: str = "auto"  # the device of every torch stage: "auto" (cuda when available, else cpu), "cpu", "cuda" or "cuda:N"
     mixed_precision: Literal["auto", "no", "bf16", "fp16"] = "auto"  # "auto": bf16 on CUDA, fp32 on CPU
-    tiny_cache: str = "cache/diffusion"  # where the built-in random backends are built, relative to results/
+    builtin_cache: str = "cache/diffusion"  # where the built-in random backends are built, relative to results/
 
     def __post_init__(self):
         check_spec(self.device)
@@ -79,8 +81,8 @@ def autocast(device: torch.device, dtype: torch.dtype | None):
 
 def resolve_source(value: str, key: str, cfg: DiffusionConfig, root: Path | None = None) -> tuple[str, bool]:
     """Config value -> (path or hub id, local_files_only). Builds a built-in backend on demand."""
-    if value in builtin.by_name():
-        base, controlnet = builtin.build(builtin.by_name()[value], Path(cfg.tiny_cache))
+    if value in BUILTIN:
+        base, controlnet = builtin.build(BUILTIN[value], Path(cfg.builtin_cache))
         return str(base if key == "diffusion.base_model" else controlnet), True
     path = Path(value).expanduser()
     if not path.is_absolute() and root is not None and (root / path).exists():

@@ -1,10 +1,11 @@
-"""Built-in random backends (`tiny`, `random-sd15`): diffusers folders written once, loaded like a user's.
+"""How the built-in random backends are built: diffusers folders written once, loaded like a user's.
 
 Each is a base-model folder (UNet, VAE, CLIP text encoder + tokenizer, SD 1.5's scheduler) and
 an OpenPose-style ControlNet folder, built from configs in code with seeded random weights,
 saved with `save_pretrained` into `<cache>/<version>/{base,controlnet}` and then loaded back by
 `backends.load_components` exactly like a local SD 1.5 folder: the loading path is exercised,
-only the weights are random. The tokenizer is built offline from a vocabulary written here.
+only the weights are random. The tokenizer is built offline from a vocabulary written here. The
+backends themselves (`tiny`, `random-sd15`) are their own modules; `backends.BUILTIN` names them.
 """
 
 from __future__ import annotations
@@ -107,9 +108,3 @@ def build(spec: RandomBackend, cache: Path) -> tuple[Path, Path]:
         controlnet.save_pretrained(tmp / "controlnet")
     return base, controlnet_dir
 
-
-def by_name() -> dict[str, RandomBackend]:
-    """Config value -> backend (imported here: the modules only hold configs)."""
-    from pfavatar.diffusion import random_sd15, tiny
-
-    return {"tiny": tiny.TINY, "random-sd15": random_sd15.RANDOM_SD15}

@@ -1,7 +1,8 @@
 """Shared plumbing for the thin per-rule entry points.
 
-Every entry point takes `--params <json>` (the resolved stage config that Snakemake also
-tracks as `params`, so editing it reruns the rule), paths, and a `--log`. A PfavatarError is
+Every entry point takes `--params <json>` (its resolved config section; Snakemake does not track
+the JSON itself but a short digest per section, so editing it reruns the rule: pfavatar.tracking),
+paths, and a `--log`. A PfavatarError is
 printed as one clear line (no traceback) and exits 2.
 """
 

@@ -36,7 +36,7 @@ def test_resume_with_sds_and_album_term_is_bit_identical(body, small_nerf, album
     from pfavatar.diffusion.guidance import GuidanceModel
 
     root, _, fit = album
-    guidance = GuidanceModel.load(DiffusionConfig(base_model="tiny", controlnet="tiny", tiny_cache=str(tmp_path / "tiny"), device="cpu"))
+    guidance = GuidanceModel.load(DiffusionConfig(base_model="tiny", controlnet="tiny", builtin_cache=str(tmp_path / "tiny"), device="cpu"))
     cfg = BoothAvatarConfig(train=TrainConfig(steps=6, checkpoint_every=3, validate_every=0, seed=5, resolution=16, unet_resolution=64),
                             geo=GeoConfig(num_points=500, batch=128), weights=WeightsConfig(sds=0.01),
                             album=AlbumConfig(rays_per_step=64, samples_per_ray=8, surface_points_per_step=64, refine=RefineConfig(enabled=True)))

@@ -58,7 +58,7 @@ def _run_entry(tmp, album, nerf, device, monkeypatch, acc=None, kill_at=None):
             return history
 
     monkeypatch.setattr(entry, "BoothAvatar", Recording)
-    backend = {"base_model": "tiny", "controlnet": "tiny", "tiny_cache": str(tmp.parent / "tiny"), "device": device}
+    backend = {"base_model": "tiny", "controlnet": "tiny", "builtin_cache": str(tmp.parent / "tiny"), "device": device}
     argv = ["--params", json.dumps(PARAMS), "--nerf", json.dumps(to_dict(nerf)), "--body", "{}", "--backend", json.dumps(backend),
             "--samples", str(root / "samples.json"), "--fit", str(tmp / "fit.json"), "--controlbooth", str(tmp / "none"),
             "--data-root", str(root), "--work", str(tmp / "work"), "--out", str(tmp / "out")]

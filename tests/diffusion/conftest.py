@@ -13,7 +13,7 @@ from pfavatar.diffusion.backends import DiffusionConfig
 @pytest.fixture(scope="session")
 def backend(tmp_path_factory) -> DiffusionConfig:
     cache = tmp_path_factory.mktemp("diffusion_cache")
-    return DiffusionConfig(base_model="tiny", controlnet="tiny", tiny_cache=str(cache), device="cpu")
+    return DiffusionConfig(base_model="tiny", controlnet="tiny", builtin_cache=str(cache), device="cpu")
 
 
 @pytest.fixture(scope="session")

@@ -25,20 +25,20 @@ def test_tiny_is_a_local_folder_loaded_like_a_users(backend):
 
 
 def test_missing_model_folder_names_the_key(tmp_path):
-    cfg = DiffusionConfig(base_model=str(tmp_path / "no_such_model"), controlnet="tiny", tiny_cache=str(tmp_path))
+    cfg = DiffusionConfig(base_model=str(tmp_path / "no_such_model"), controlnet="tiny", builtin_cache=str(tmp_path))
     with pytest.raises(ConfigError, match=r"diffusion\.base_model.*not found"):
         load_components(cfg)
 
 
 def test_missing_controlnet_folder_names_the_key(backend, tmp_path):
-    cfg = DiffusionConfig(base_model="tiny", controlnet=str(tmp_path / "nope"), tiny_cache=backend.tiny_cache)
+    cfg = DiffusionConfig(base_model="tiny", controlnet=str(tmp_path / "nope"), builtin_cache=backend.builtin_cache)
     with pytest.raises(ConfigError, match=r"diffusion\.controlnet"):
         load_components(cfg)
 
 
 def test_incomplete_folder_gives_clear_error(tmp_path):
     (tmp_path / "half").mkdir()
-    cfg = DiffusionConfig(base_model=str(tmp_path / "half"), controlnet="tiny", tiny_cache=str(tmp_path))
+    cfg = DiffusionConfig(base_model=str(tmp_path / "half"), controlnet="tiny", builtin_cache=str(tmp_path))
     with pytest.raises(PfavatarError, match=r"diffusion\.base_model: cannot load .*not a complete diffusers model"):
         load_components(cfg, pose_conditioning=False)
 
@@ -48,7 +48,7 @@ def test_uncached_hub_id_offline_fails_at_once_naming_key_and_demo_profile(tmp_p
 
     monkeypatch.setenv("HF_HUB_OFFLINE", "1")
     monkeypatch.setattr(constants, "HF_HUB_CACHE", str(tmp_path / "hub"))
-    cfg = DiffusionConfig(base_model="someone/not-a-cached-model", tiny_cache=str(tmp_path))
+    cfg = DiffusionConfig(base_model="someone/not-a-cached-model", builtin_cache=str(tmp_path))
     with pytest.raises(PfavatarError, match=r"diffusion\.base_model: 'someone/not-a-cached-model' is not in the local .*HF_HUB_OFFLINE.*profile: demo"):
         load_components(cfg, pose_conditioning=False)
 

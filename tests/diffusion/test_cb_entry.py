@@ -64,7 +64,7 @@ def test_controlbooth_entry(backend, album_json, prior_dir, tmp_path):
 
 
 def test_missing_model_is_one_clear_line(album_json, tmp_path, capsys):
-    bj = json.dumps({"base_model": str(tmp_path / "missing"), "controlnet": "tiny", "tiny_cache": str(tmp_path)})
+    bj = json.dumps({"base_model": str(tmp_path / "missing"), "controlnet": "tiny", "builtin_cache": str(tmp_path)})
     with pytest.raises(SystemExit) as exc:
         common.run(controlbooth.main, ["--params", json.dumps({"lambda_cppl": 0.0, "resolution": RES}), "--backend", bj,
                                        "--samples", str(album_json), "--data-root", str(album_json.parents[2]),

@@ -4,7 +4,8 @@
 import torch
 
 from pfavatar.diffusion import random_sd15
-from pfavatar.diffusion.builtin import by_name, write_clip_vocab
+from pfavatar.diffusion.backends import BUILTIN
+from pfavatar.diffusion.builtin import write_clip_vocab
 
 
 def test_networks_have_the_real_parameter_counts():
@@ -14,7 +15,7 @@ def test_networks_have_the_real_parameter_counts():
     count = lambda m: sum(p.numel() for p in m.parameters())  # noqa: E731
     # stable-diffusion-v1-5 and control_v11p_sd15_openpose, counted from their published weights
     assert (count(unet), count(controlnet), count(vae), count(text)) == (859_520_964, 361_279_120, 83_653_863, 123_060_480)
-    assert by_name()["random-sd15"] is random_sd15.RANDOM_SD15
+    assert BUILTIN["random-sd15"] is random_sd15.RANDOM_SD15
 
 
 def test_tokenizer_has_clips_vocabulary_size_and_context(tmp_path):

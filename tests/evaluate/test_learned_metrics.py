@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import torch
 
-from pfavatar.evaluate.identity import identity_scores
+from pfavatar.evaluate.identity import CLIP_MEAN, CLIP_STD, identity_scores, preprocess
 from pfavatar.evaluate.metrics import evaluate_views, vgg16_features
 from pfavatar.evaluate.models import EvaluateConfig, load_networks
 
@@ -76,7 +76,17 @@ def test_identity_metrics_properties(weights):
     for key in ("clip_i", "dino"):
         assert same[key]["body"] == pytest.approx(1.0, abs=1e-5) and same[key]["head"] == pytest.approx(1.0, abs=1e-5)
     assert same["counts"]["head"] == {"generated": 1, "album": 1}
-    assert -1.0 <= same["clip_t"]["body"] <= 1.0
+    # CLIP-T is the raw cosine of the image and its prompt (not CLIPScore's max(100 cos, 0)): CLIP's own
+    # image-text logit over its logit scale, on the same pixels
+    model, tokenizer = nets.clip
+    size = model.config.vision_config.image_size
+    pixels = preprocess([photo["image"]], size, size, CLIP_MEAN, CLIP_STD, model.device)
+    tok = tokenizer(["a photo"], padding=True, return_tensors="pt")
+    with torch.no_grad():
+        logit = model(input_ids=tok.input_ids, attention_mask=tok.attention_mask, pixel_values=pixels).logits_per_image[0, 0]
+    assert same["clip_t"]["body"] == pytest.approx(float(logit / model.logit_scale.exp().detach()), abs=1e-5)
+    reworded = identity_scores(nets, [{**photo, "prompt": "zzz qqq", "head_prompt": "a face"}], [photo], cfg)
+    assert reworded["clip_t"]["body"] != pytest.approx(same["clip_t"]["body"], abs=1e-4)  # it reads the prompt
     other = np.random.default_rng(0).random((64, 48, 3)).astype(np.float32)
     diff = identity_scores(nets, [{"image": other, "keypoints": None, "prompt": "a photo"}], [photo], cfg)
     assert diff["clip_i"]["body"] < same["clip_i"]["body"] and diff["dino"]["body"] < same["dino"]["body"]

@@ -18,9 +18,10 @@ profiles:
       occupancy: {resolution: 16}
       render: {step_size: 0.03}
       export: {turntable_frames: 2, turntable_size: 48, mesh_resolution: 24}
+    bodyfit: {global_iters: 5, pose_iters: 5, refine_iters: 5, refine_rounds: 1, silhouette_vertices: 300, contour_points: 50, mask_resolution: 64}
     boothavatar:
       train: {steps: 4, resolution: 16, unet_resolution: 64, checkpoint_every: 2, validate_every: 4, validation_size: 32, log_every: 1}
       weights: {sds: 0.002}
-      album: {rays_per_step: 64, samples_per_ray: 8, surface_points_per_step: 64, holdout: 1, refine: {enabled: true}, fit: {global_iters: 5, pose_iters: 5, refine_iters: 5, refine_rounds: 1, silhouette_vertices: 300, contour_points: 50, mask_resolution: 64}}
+      album: {rays_per_step: 64, samples_per_ray: 8, surface_points_per_step: 64, holdout: 1, refine: {enabled: true}}
       geo: {num_points: 200, batch: 64}
     render: {view_size: 48, texture_size: 128, texture_faces: 3000}
