@@ -25,7 +25,7 @@ from pfavatar.diffusion.backends import DiffusionConfig, load_components
 from pfavatar.diffusion.controlbooth import ControlBooth, ControlBoothConfig
 from pfavatar.diffusion.guidance import GuidanceModel
 from pfavatar.diffusion.priors import PriorsConfig
-from pfavatar.testing.bench import fake_tuples, sync
+from pfavatar.testing.timing import fake_tuples, sync
 
 
 def main() -> None:

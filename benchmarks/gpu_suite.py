@@ -43,7 +43,7 @@ from pfavatar.diffusion.priors import PriorsConfig, generate_priors
 from pfavatar.nerf.config import FieldConfig, HashGridConfig, NerfConfig, OccupancyConfig, RenderConfig
 from pfavatar.nerf.occupancy import OccupancyGrid
 from pfavatar.synth.config import SynthConfig
-from pfavatar.testing.bench import fake_tuples, sync
+from pfavatar.testing.timing import fake_tuples, sync
 from pfavatar.nerf.render import render
 
 TARGETS = {"controlbooth_s": 90.0, "controlbooth_gb": 16.0, "priors_s": 60.0, "boothavatar_s": 15 * 60.0}

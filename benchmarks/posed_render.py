@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from pfavatar.avatar.animation import load_avatar
+from pfavatar.avatar.saved import load_avatar
 from pfavatar.io.images import write_png
 from pfavatar.avatar.posed import PosedRenderConfig, posed_avatar
 from pfavatar.body.camera import Camera

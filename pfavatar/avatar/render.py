@@ -20,11 +20,8 @@ from annotated_types import Ge, Interval
 
 from pfavatar.avatar.trainer import render_cameras
 from pfavatar.body.camera import Camera
-from pfavatar.body.config import body_model
-from pfavatar.body.model import CanonicalPose
 from pfavatar.config import NonNegativeInt
 from pfavatar.io.atomic import write_json
-from pfavatar.nerf.checkpoint import load_field
 from pfavatar.nerf.export import cell_size, extract_mesh, write_glb, write_turntable
 from pfavatar.io.images import read_image, write_png
 
@@ -52,19 +49,6 @@ class RenderOutputsConfig:
             raise ValueError("rigged: true needs mesh: true (the rigged GLB skins that mesh)")
 
 
-def load_avatar(folder: Path, body_cfg, device: torch.device | str = "cpu"):
-    """(field, occupancy, body) of a `boothavatar/<subject>` (or `avatar/<subject>`) folder: the
-    NeRF (on `device`) and the fitted canonical body it lives in."""
-    field, occupancy = load_field(Path(folder) / "avatar.safetensors", device)
-    return field, occupancy, avatar_body(Path(folder) / "avatar.json", body_cfg)
-
-
-def avatar_body(avatar_json: Path, body_cfg):
-    """The avatar's canonical body (shape and canonical pose recorded in avatar.json)."""
-    fitted = json.loads(Path(avatar_json).read_text())["extra"]["body"]
-    return body_model(body_cfg).build(fitted["shape"], CanonicalPose(**fitted["canonical"]))
-
-
 def write_avatar_files(folder: Path, field, occupancy, cams: list[Camera], cfg: RenderOutputsConfig, nerf_cfg, body,
                        name: str) -> list[dict]:
     """views/rgb_*.png, mask_*.png and cameras.json (yaws 0/90/180/270), turntable.mp4,
@@ -86,7 +70,7 @@ def write_avatar_files(folder: Path, field, occupancy, cams: list[Camera], cfg: 
         write_glb(folder / "avatar.glb", v, f, c)
         if cfg.rigged:
             from pfavatar.avatar.exports import texture_fidelity, write_exports
-            from pfavatar.body.motion import anny_walk
+            from pfavatar.body.walk import anny_walk
             from pfavatar.nerf.bake import bake
 
             mesh = bake(field, v, f, size=cfg.texture_size, max_faces=cfg.texture_faces,

@@ -323,27 +323,3 @@ def render_cameras(field, occupancy, cameras: list[Camera], nerf_cfg: NerfConfig
         views.append({"rgb": rgb.numpy(), "alpha": a.numpy(), "depth": (out["depth"] / a.clamp(min=1e-4)).numpy(),
                       "composite": (out["rgb"] + (1 - a[..., None]) * torch.tensor(bg)).clamp(0, 1).numpy()})
     return views
-
-
-def loss_curves_png(history: list[dict], path: Path) -> None:
-    """One panel per loss term (moving average over the raw values)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    keys = [k for k in ("loss", "sds", "geo", "preserve", "photo", "surface", "silhouette", "opacity", "prior", "appearance", "camera", "sds_grad")
-            if any(k in r for r in history)]
-    fig, axes = plt.subplots(1, len(keys), figsize=(3.2 * len(keys), 2.6), squeeze=False)
-    for ax, k in zip(axes[0], keys):
-        steps = np.array([r["step"] for r in history if k in r and np.isfinite(r[k])])
-        vals = np.array([r[k] for r in history if k in r and np.isfinite(r[k])])
-        ax.plot(steps, vals, lw=0.5, alpha=0.4)
-        if len(vals) > 10:
-            w = max(2, len(vals) // 30)
-            ax.plot(steps[w - 1 :], np.convolve(vals, np.ones(w) / w, mode="valid"), lw=1.2)
-        ax.set_title(k)
-        ax.set_yscale("log" if (vals > 0).all() and len(vals) else "linear")
-    fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)

@@ -8,10 +8,12 @@ import json
 import time
 from pathlib import Path
 
-from pfavatar.avatar.animation import AnimateConfig, animate, load_avatar
+from pfavatar.avatar.animation import AnimateConfig, animate
+from pfavatar.avatar.saved import load_avatar
 from pfavatar.io.images import write_png
 from pfavatar.body.config import BodyConfig
-from pfavatar.body.motion import Motion, load_motion
+from pfavatar.body.motion import Motion
+from pfavatar.body.motion_formats import load_motion
 from pfavatar.config import from_dict
 from pfavatar.entry import common
 from pfavatar.io.atomic import atomic_dir, write_json

@@ -18,10 +18,10 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from pfavatar.avatar.animation import Avatar
 from pfavatar.avatar.render import (
-    GT_YAWS, RenderOutputsConfig, gt_views_folder, load_avatar, load_gt, protocol_cameras, summary_page, write_avatar_files,
+    GT_YAWS, RenderOutputsConfig, gt_views_folder, load_gt, protocol_cameras, summary_page, write_avatar_files,
 )
+from pfavatar.avatar.saved import Avatar, load_avatar
 from pfavatar.avatar.trainer import init_field, render_cameras
 from pfavatar.body.config import BodyConfig, build_body
 from pfavatar.body.coverage import coverage_lines
@@ -67,7 +67,8 @@ def main(argv=None):
     src = Path(args.avatar)
     body_cfg = from_dict(BodyConfig, json.loads(args.body), prefix="body")
     device = common.device(args.device)
-    field, occupancy, body = load_avatar(src, body_cfg, device)
+    avatar = load_avatar(src, body_cfg, device)
+    field, occupancy, body = avatar.field, avatar.occupancy, avatar.body
     gt_folder = gt_views_folder(Path(args.album)) if cfg.evaluate else None
     cams = protocol_cameras(body, cfg.view_size, gt_folder)
     evaluation = {}
@@ -81,7 +82,7 @@ def main(argv=None):
     if cfg.evaluate_body_init and gt_folder is not None:
         inits["configured_body_init"] = untextured(nerf_cfg, build_body(body_cfg), occupancy.cfg, device)
     with atomic_dir(args.out) as tmp:
-        for name in ("avatar.safetensors", "avatar.json", "loss_curves.png", "album_report.json", "photo_params.json", "history.json"):
+        for name in ("avatar.safetensors", "avatar.json", "loss_curves.png", "album_report.json", "photo_params.json", "loss_log.json", "loss_log.csv"):
             shutil.copy2(src / name, tmp / name)
         views = write_avatar_files(tmp, field, occupancy, cams, cfg, nerf_cfg, body, samples["subject"])
         if cfg.evaluate and refined and synthetic is not None:  # the fit's accuracy once BoothAvatar refined its cameras
@@ -99,7 +100,7 @@ def main(argv=None):
             evaluation["gt"] = str(gt_folder)
         if held_out:
             networks = load_networks(from_dict(EvaluateConfig, json.loads(args.evaluate), prefix="evaluate"), families=("lpips",))
-            evaluation["holdout"] = {"avatar": holdout_scores(Avatar(field, occupancy, body), held_out, nerf_cfg.render, networks.lpips)}
+            evaluation["holdout"] = {"avatar": holdout_scores(avatar, held_out, nerf_cfg.render, networks.lpips)}
             if "body_init" in inits:
                 evaluation["holdout"]["body_init"] = holdout_scores(Avatar(*inits["body_init"], body), held_out, nerf_cfg.render, networks.lpips)
             evaluation["holdout"]["unavailable"] = networks.unavailable

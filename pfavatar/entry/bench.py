@@ -5,7 +5,7 @@ import time
 from pathlib import Path
 
 from pfavatar.entry import common
-from pfavatar.evaluate.bench import bench_rows, to_csv, to_markdown
+from pfavatar.evaluate.bench_table import bench_rows, to_csv, to_markdown
 from pfavatar.io.atomic import atomic_dir, write_json, write_text
 
 

@@ -1,7 +1,7 @@
 """Rule `boothavatar`: distil the canonical avatar -> boothavatar/<subject>/.
 
 Writes avatar.safetensors + avatar.json (the NeRF and its occupancy grid, loadable with
-`pfavatar.nerf.checkpoint.load_field`), history.json (loss per term per step),
+`pfavatar.nerf.checkpoint.load_field`), loss_log.json + .csv (loss per term per step),
 loss_curves.png, album_report.json (per photo: used, held out, or why not), photo_params.json
 (per trained photo: its learned colour transform and, with `album.refine`, its refined camera
 and the change), validation/ (periodic renders) and manifest.json. Resumable state lives in --work (kept across a killed run).
@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from pfavatar.avatar.album_term import AlbumTerm
-from pfavatar.avatar.trainer import BoothAvatar, BoothAvatarConfig, load_guidance, loss_curves_png, render_cameras
+from pfavatar.avatar.trainer import BoothAvatar, BoothAvatarConfig, load_guidance, render_cameras
 from pfavatar.body.camera import Camera
 from pfavatar.body.config import BodyConfig, body_model
 from pfavatar.body.fit import AlbumFit
@@ -22,6 +22,7 @@ from pfavatar.config import config_hash, from_dict, to_dict
 from pfavatar.entry import common
 from pfavatar.io.atomic import atomic_dir, write_json
 from pfavatar.io.images import write_png
+from pfavatar.io.loss_log import write_loss_log
 from pfavatar.nerf.checkpoint import save_field
 from pfavatar.nerf.config import NerfConfig
 
@@ -75,8 +76,7 @@ def main(argv=None):
     with atomic_dir(args.out) as tmp:
         save_field(tmp / "avatar.safetensors", trainer.field, trainer.occupancy,
                    extra={"subject": meta["subject"], "steps": trainer.step, "body": body.to_json()})
-        write_json(tmp / "history.json", history)
-        loss_curves_png(history, tmp / "loss_curves.png")
+        write_loss_log(history, tmp, "boothavatar")
         write_json(tmp / "album_report.json", album.report if album is not None else [])
         write_json(tmp / "photo_params.json", album.photo_params() if album is not None else [])
         if val_dir.is_dir():

@@ -1,7 +1,7 @@
 """Rule `controlbooth`: personalize the pose-aware model on an album -> controlbooth/<subject>/.
 
 Writes pytorch_lora_weights.safetensors (or unet/ + text_encoder/ for a full fine-tune), the
-loss log per term (loss_log.json/.csv, loss.png), the sample grid (samples.png) and
+loss log per term (loss_log.json/.csv, loss_curves.png), the sample grid (samples.png) and
 manifest.json. Resumable checkpoints live in --work (kept across a killed run).
 """
 
@@ -14,7 +14,7 @@ from pfavatar.config import from_dict
 from pfavatar.diffusion.backends import DiffusionConfig
 from pfavatar.diffusion.controlbooth import ControlBooth, ControlBoothConfig
 from pfavatar.diffusion.data import load_album, load_priors
-from pfavatar.diffusion.losslog import write_loss_log
+from pfavatar.io.loss_log import write_loss_log
 from pfavatar.body.config import BodyConfig
 from pfavatar.diffusion.samples import sample_grid
 from pfavatar.entry import common
@@ -43,7 +43,7 @@ def main(argv=None):
     with atomic_dir(args.out) as tmp:
         weights = trainer.save_weights(tmp)
         del trainer
-        write_loss_log(history, tmp)
+        write_loss_log(history, tmp, "controlbooth")
         body = common.parse_params(BodyConfig, args.body, "body")
         prompts = sample_grid(backend, tmp, cfg, meta["token"], meta["class_word"], tmp / "samples.png", body=body)
         write_json(tmp / "manifest.json", common.manifest(

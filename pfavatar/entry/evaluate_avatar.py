@@ -12,7 +12,8 @@ import time
 from pathlib import Path
 
 
-from pfavatar.avatar.render import GT_YAWS, avatar_body, gt_views_folder, load_gt
+from pfavatar.avatar.render import GT_YAWS, gt_views_folder, load_gt
+from pfavatar.avatar.saved import avatar_body
 from pfavatar.body.camera import Camera
 from pfavatar.body.config import BodyConfig
 from pfavatar.body.skeleton import project_keypoints

@@ -13,7 +13,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from pfavatar.avatar.animation import load_avatar
+from pfavatar.avatar.saved import load_avatar
 from pfavatar.avatar.reenact import ReenactConfig, accuracy, detect, read_video, render_track, track
 from pfavatar.body.camera import Camera
 from pfavatar.body.config import BodyConfig, body_model

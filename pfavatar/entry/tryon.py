@@ -2,7 +2,7 @@
 
 Continues distilling boothavatar/<subject>'s NeRF with the edit's prompt inside the edit's outfit
 region (`pfavatar.avatar.tryon`). Writes what avatar/<subject> holds (avatar.safetensors + .json,
-views/rgb_*.png + mask_*.png + cameras.json, turntable.mp4, avatar.glb, history.json,
+views/rgb_*.png + mask_*.png + cameras.json, turntable.mp4, avatar.glb, loss_log.json + .csv,
 loss_curves.png, summary.png) plus views/region_*.png (the region's projection) and tryon.json
 (mean absolute change of the views inside and outside the region, against the original avatar's
 renders from the same cameras), manifest.json. Resumable state lives in --work.
@@ -16,9 +16,10 @@ from pathlib import Path
 import numpy as np
 
 from pfavatar.avatar.render import (
-    RenderOutputsConfig, gt_views_folder, load_avatar, page, protocol_cameras, write_avatar_files,
+    RenderOutputsConfig, gt_views_folder, page, protocol_cameras, write_avatar_files,
 )
-from pfavatar.avatar.trainer import BoothAvatarConfig, load_guidance, loss_curves_png, render_cameras
+from pfavatar.avatar.saved import load_avatar
+from pfavatar.avatar.trainer import BoothAvatarConfig, load_guidance, render_cameras
 from pfavatar.avatar.tryon import TryOn, TryOnConfig, edit_run_config, region_change, region_projection
 from pfavatar.body.config import BodyConfig
 from pfavatar.config import config_hash, from_dict, to_dict
@@ -26,6 +27,7 @@ from pfavatar.entry import common
 from pfavatar.errors import ConfigError
 from pfavatar.io.atomic import atomic_dir, write_json
 from pfavatar.io.images import read_image, write_png
+from pfavatar.io.loss_log import write_loss_log
 from pfavatar.nerf.checkpoint import save_field
 from pfavatar.nerf.config import NerfConfig
 
@@ -57,7 +59,8 @@ def main(argv=None):
     body_cfg = from_dict(BodyConfig, json.loads(args.body), prefix="body")
     src = Path(args.avatar)
     device = common.backend_device(args.backend)
-    field, occupancy, body = load_avatar(src, body_cfg, device)
+    avatar = load_avatar(src, body_cfg, device)
+    field, occupancy, body = avatar.field, avatar.occupancy, avatar.body
     meta = json.loads((Path(args.prep) / "samples.json").read_text())
     guidance = load_guidance(edit_run_config(booth, cfg, edit), json.loads(args.backend), args.controlbooth)
     trainer = TryOn(cfg, edit, booth, nerf_cfg, body, start=(field, occupancy), guidance=guidance,
@@ -88,8 +91,7 @@ def main(argv=None):
                         change["outside_mean_abs"])
         write_json(tmp / "tryon.json", {"edit": args.edit, "prompt": edit.prompt, "region": edit.region,
                                         "sds_prompt": trainer.prompt_for("front", "body"), "change": change})
-        write_json(tmp / "history.json", history)
-        loss_curves_png(history, tmp / "loss_curves.png")
+        write_loss_log(history, tmp, "tryon")
         page(tmp / "summary.png", [
             ("original avatar: views 0/90/180/270", before, 300),
             (f"try-on {args.edit}: {edit.prompt} ({edit.region})", after, 300),

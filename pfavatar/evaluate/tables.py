@@ -18,7 +18,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from pfavatar.evaluate.bench import stage_seconds
+from pfavatar.evaluate.bench_table import stage_seconds
 from pfavatar.stages import VARIANT_STAGES
 
 NA = "n/a"

@@ -19,7 +19,7 @@ import torch
 from annotated_types import Ge, Interval
 
 from pfavatar.body.camera import Camera
-from pfavatar.body.motion import anny_walk
+from pfavatar.body.walk import anny_walk
 from pfavatar.body.raster import Light, render_mesh
 from pfavatar.config import FieldOfView, NonNegativeInt, Positive
 from pfavatar.io.atomic import write_json

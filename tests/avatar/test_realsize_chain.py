@@ -7,6 +7,7 @@ import json
 import pytest
 from safetensors import safe_open
 
+from pfavatar.io.loss_log import read_loss_log
 from support import run_snakemake
 
 
@@ -27,7 +28,7 @@ def test_realsize_chain_runs_end_to_end(tmp_path):
     assert shapes["text_encoder.encoder.layers.0.self_attn.q_proj.lora_linear_layer.down.weight"] == (16, 768)
     ba = json.loads((results / "boothavatar" / "realsize" / "manifest.json").read_text())
     assert ba["sds"] and ba["steps"] == 3 and ba["skipped_steps"] == 0
-    history = json.loads((results / "boothavatar" / "realsize" / "history.json").read_text())
+    history = read_loss_log(results / "boothavatar" / "realsize")
     assert all(row["sds_grad"] > 0 for row in history)  # the real UNet's gradient reached the field
     assert {row["res"] for row in history} == {32, 64}
     avatar = results / "avatar" / "realsize"

@@ -10,6 +10,7 @@ from dataclasses import replace
 import pytest
 
 from pfavatar.config import to_dict
+from pfavatar.io.loss_log import read_loss_log
 from pfavatar.testing.accelerator import StandinAccelerator
 
 PARAMS = {"train": {"steps": 3, "checkpoint_every": 1, "validate_every": 1, "log_every": 1, "validation_size": 16,
@@ -76,13 +77,14 @@ def _on(device, *modules):
 
 
 def test_every_stage_runs_on_the_accelerator(body, small_nerf, album, tmp_path, monkeypatch):
-    from pfavatar.avatar.animation import load_avatar as load_animated, render_posed
+    from pfavatar.avatar.animation import render_posed
     from pfavatar.avatar.posed import PosedRenderConfig
-    from pfavatar.avatar.render import load_avatar, protocol_cameras, write_avatar_files, RenderOutputsConfig
+    from pfavatar.avatar.render import protocol_cameras, write_avatar_files, RenderOutputsConfig
+    from pfavatar.avatar.saved import load_avatar
     from pfavatar.avatar.trainer import BoothAvatarConfig, TrainConfig
     from pfavatar.avatar.tryon import EditConfig, TryOn, TryOnConfig
     from pfavatar.body.config import BodyConfig
-    from pfavatar.body.motion import anny_walk
+    from pfavatar.body.walk import anny_walk
     from pfavatar.config import from_dict
     from pfavatar.nerf.config import ExportConfig
 
@@ -90,7 +92,7 @@ def test_every_stage_runs_on_the_accelerator(body, small_nerf, album, tmp_path, 
     cpu_dir, dev_dir = tmp_path / "cpu", tmp_path / "standin"
     cpu_dir.mkdir(), dev_dir.mkdir()
     _run_entry(cpu_dir, album, nerf, "cpu", monkeypatch)
-    cpu_history = json.loads((cpu_dir / "out" / "history.json").read_text())
+    cpu_history = read_loss_log(cpu_dir / "out")
 
     with StandinAccelerator() as acc:
         dev = acc.device
@@ -105,7 +107,7 @@ def test_every_stage_runs_on_the_accelerator(body, small_nerf, album, tmp_path, 
         assert seen["row_devices"] == {dev.type} and seen2["row_devices"] == {dev.type}  # loss terms computed there
         # the same numbers as the CPU, resumed from the step-2 checkpoint (step 2 updates the occupancy grid)
         assert [s for s, *_ in seen2["syncs"]] == [2]
-        history = json.loads((dev_dir / "out" / "history.json").read_text())
+        history = read_loss_log(dev_dir / "out")
         # equal up to rounding: attention takes torch's generic (math) path off the CPU
         assert [{k: v for k, v in r.items() if not isinstance(v, float)} for r in history] == \
             [{k: v for k, v in r.items() if not isinstance(v, float)} for r in cpu_history]
@@ -117,7 +119,8 @@ def test_every_stage_runs_on_the_accelerator(body, small_nerf, album, tmp_path, 
 
         # render + export (views, turntable, mesh, rigged mesh) from the trained avatar, on the device
         nerf_out = replace(nerf, export=ExportConfig(turntable_frames=2, turntable_size=16, mesh_resolution=24))
-        field, occupancy, avatar_body = load_avatar(dev_dir / "out", BodyConfig(), dev)
+        saved = load_avatar(dev_dir / "out", BodyConfig(), dev)
+        field, occupancy, avatar_body = saved.field, saved.occupancy, saved.body
         _on(dev, field, occupancy)
         cams = protocol_cameras(avatar_body, 16, None)
         files = dev_dir / "files"
@@ -135,7 +138,7 @@ def test_every_stage_runs_on_the_accelerator(body, small_nerf, album, tmp_path, 
         assert trainer.preserve_points.device.type == dev.type
 
         # one animation frame
-        avatar = load_animated(dev_dir / "out", BodyConfig(), dev)
+        avatar = load_avatar(dev_dir / "out", BodyConfig(), dev)
         pose = anny_walk(avatar.body, 15.0).poses[0]
         frame = render_posed(avatar, pose, cams[0], nerf.render, PosedRenderConfig())
         assert frame["rgb"].shape == (16, 16, 3) and frame["opacity"].max() > 0

@@ -6,7 +6,9 @@ import numpy as np
 import pytest
 import torch
 
-from pfavatar.body.motion import Motion, anny_walk, load_amass, load_bvh, load_json_motion, load_motion
+from pfavatar.body.motion import Motion
+from pfavatar.body.motion_formats import load_amass, load_bvh, load_json_motion, load_motion
+from pfavatar.body.walk import anny_walk
 from pfavatar.errors import InputError
 
 BVH = """HIERARCHY

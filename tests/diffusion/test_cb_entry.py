@@ -53,7 +53,7 @@ def test_controlbooth_entry(backend, album_json, prior_dir, tmp_path):
     params = {"max_steps": 4, "resolution": RES, "sample_steps": 2, "checkpoint_every": 2}
     controlbooth.main(["--params", json.dumps(params), "--backend", bj, "--samples", str(album_json), "--priors", str(prior_dir),
                        "--data-root", str(album_json.parents[2]), "--work", str(tmp_path / "work"), "--out", str(out)])
-    for name in (LORA_FILE, "loss_log.json", "loss_log.csv", "loss.png", "samples.png", "manifest.json"):
+    for name in (LORA_FILE, "loss_log.json", "loss_log.csv", "loss_curves.png", "samples.png", "manifest.json"):
         assert (out / name).is_file(), name
     log = json.loads((out / "loss_log.json").read_text())
     assert [r["step"] for r in log["steps"]] == [1, 2, 3, 4] and {"rec", "cppl", "loss"} <= set(log["steps"][0])

@@ -7,7 +7,7 @@ import json
 import pytest
 
 from pfavatar.entry import bench as entry
-from pfavatar.evaluate.bench import COLUMNS, NA, STAGES, bench_rows, to_csv, to_markdown
+from pfavatar.evaluate.bench_table import COLUMNS, NA, STAGES, bench_rows, to_csv, to_markdown
 from support import planned_jobs, run_snakemake
 
 
