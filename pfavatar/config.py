@@ -78,6 +78,8 @@ def is_config_class(tp: Any) -> bool:
 
 
 def _convert(tp: Any, value: Any, key: str) -> Any:
+    """`value` checked against type `tp` (and converted: lists to tuples, ints to floats), or a
+    ConfigError naming `key`."""
     origin = get_origin(tp)
     if tp is Any:
         return value
@@ -89,20 +91,7 @@ def _convert(tp: Any, value: Any, key: str) -> Any:
         _check_bounds(value, tuple(metadata), key)
         return value
     if origin is typing.Union or origin is types.UnionType:
-        args = get_args(tp)
-        if value is None and type(None) in args:
-            return None
-        errors = []
-        for arg in args:
-            if arg is type(None):
-                continue
-            try:
-                return _convert(arg, value, key)
-            except ConfigError as exc:
-                # a mapping's real mistake is inside it: report the structured member's error
-                structured = is_config_class(arg) or get_origin(arg) is dict
-                errors.insert(0, str(exc)) if structured and isinstance(value, dict) else errors.append(str(exc))
-        raise ConfigError(errors[0] if errors else f"{key}: invalid value {value!r}")
+        return _convert_union(tp, value, key)
     if origin is Literal:
         if value not in get_args(tp):
             raise ConfigError(f"{key}: {value!r} is not one of {list(get_args(tp))}")
@@ -114,39 +103,59 @@ def _convert(tp: Any, value: Any, key: str) -> Any:
             raise ConfigError(f"{key}: expected a mapping, got {value!r}")
         return from_dict(tp, value, prefix=key)
     if origin in (tuple, list):
-        if not isinstance(value, (list, tuple)):
-            raise ConfigError(f"{key}: expected a list, got {value!r}")
-        args = get_args(tp)
-        if origin is tuple and args and args[-1] is not Ellipsis:
-            if len(args) != len(value):
-                raise ConfigError(f"{key}: expected {len(args)} items, got {value!r}")
-            items = [_convert(a, v, f"{key}[{i}]") for i, (a, v) in enumerate(zip(args, value))]
-        else:
-            item_tp = args[0] if args else Any
-            items = [_convert(item_tp, v, f"{key}[{i}]") for i, v in enumerate(value)]
-        return tuple(items) if origin is tuple else items
+        return _convert_sequence(tp, value, key)
     if origin is dict:
         if not isinstance(value, dict):
             raise ConfigError(f"{key}: expected a mapping, got {value!r}")
         ktp, vtp = get_args(tp) or (Any, Any)
         return {_convert(ktp, k, key): _convert(vtp, v, f"{key}.{k}") for k, v in value.items()}
-    if tp is bool:
-        if not isinstance(value, bool):
-            raise ConfigError(f"{key}: expected true/false, got {value!r}")
-        return value
-    if tp is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(f"{key}: expected an integer, got {value!r}")
-        return value
-    if tp is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(f"{key}: expected a number, got {value!r}")
-        return float(value)
-    if tp is str:
-        if not isinstance(value, str):
-            raise ConfigError(f"{key}: expected a string, got {value!r}")
-        return value
-    raise TypeError(f"unsupported config type {tp!r} for {key}")
+    return _convert_scalar(tp, value, key)
+
+
+def _convert_union(tp: Any, value: Any, key: str) -> Any:
+    """The first member of the union `value` converts to; else the most telling member's error."""
+    args = get_args(tp)
+    if value is None and type(None) in args:
+        return None
+    errors = []
+    for arg in args:
+        if arg is type(None):
+            continue
+        try:
+            return _convert(arg, value, key)
+        except ConfigError as exc:
+            # a mapping's real mistake is inside it: report the structured member's error
+            structured = is_config_class(arg) or get_origin(arg) is dict
+            errors.insert(0, str(exc)) if structured and isinstance(value, dict) else errors.append(str(exc))
+    raise ConfigError(errors[0] if errors else f"{key}: invalid value {value!r}")
+
+
+def _convert_sequence(tp: Any, value: Any, key: str) -> tuple | list:
+    """A list or tuple (fixed-length `tuple[a, b]` or variadic `tuple[a, ...]` / `list[a]`)."""
+    if not isinstance(value, (list, tuple)):
+        raise ConfigError(f"{key}: expected a list, got {value!r}")
+    args = get_args(tp)
+    if get_origin(tp) is tuple and args and args[-1] is not Ellipsis:
+        if len(args) != len(value):
+            raise ConfigError(f"{key}: expected {len(args)} items, got {value!r}")
+        items = [_convert(a, v, f"{key}[{i}]") for i, (a, v) in enumerate(zip(args, value))]
+    else:
+        item_tp = args[0] if args else Any
+        items = [_convert(item_tp, v, f"{key}[{i}]") for i, v in enumerate(value)]
+    return tuple(items) if get_origin(tp) is tuple else items
+
+
+_SCALARS = {bool: (bool, "true/false"), int: (int, "an integer"), float: ((int, float), "a number"), str: (str, "a string")}
+
+
+def _convert_scalar(tp: Any, value: Any, key: str) -> Any:
+    """bool, int, float (an int is accepted and converted) or str; a bool is never a number."""
+    if tp not in _SCALARS:
+        raise TypeError(f"unsupported config type {tp!r} for {key}")
+    kinds, words = _SCALARS[tp]
+    if not isinstance(value, kinds) or (tp is not bool and isinstance(value, bool)):
+        raise ConfigError(f"{key}: expected {words}, got {value!r}")
+    return float(value) if tp is float else value
 
 
 def from_dict(cls: type[T], data: dict | None, prefix: str = "") -> T:

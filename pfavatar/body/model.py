@@ -23,6 +23,7 @@ import torch
 from scipy.spatial import cKDTree
 
 from pfavatar.body import kinematics as kin
+from pfavatar.body.a_pose import a_pose_rotvecs
 
 PARTS = ("body", "head", "left_hand", "right_hand", "left_foot", "right_foot")
 # "face" is the front of "head" (in front of the ears); it is a region, not a label.
@@ -174,7 +175,7 @@ class Body:
         # Rest -> canonical A-pose with the shared FK, then ground the feet and centre the root.
         self.joints = torch.as_tensor(np.asarray(rest.heads), dtype=torch.float32)
         self.vertices = torch.as_tensor(np.asarray(rest.vertices), dtype=torch.float32)
-        to_canonical = _a_pose_rotvecs(self, canonical)
+        to_canonical = a_pose_rotvecs(self, canonical)
         posed = self.pose(Pose(to_canonical, torch.zeros(3)))
         shift = torch.zeros(3)
         shift[1] = -posed.vertices[:, 1].min()
@@ -315,57 +316,3 @@ class Body:
         return {"model": self.name, "shape": self.shape, "canonical": {
             "arm_angle_deg": self.canonical_pose.arm_angle_deg, "leg_angle_deg": self.canonical_pose.leg_angle_deg,
             "straighten": self.canonical_pose.straighten}}
-
-
-def _rotation_between(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
-    """Smallest rotation (3x3) taking direction a to direction b."""
-    a, b = a / a.norm(), b / b.norm()
-    axis = torch.linalg.cross(a, b)
-    s, c = axis.norm(), torch.dot(a, b)
-    if s < 1e-8:
-        if c > 0:
-            return torch.eye(3)
-        perp = torch.linalg.cross(a, torch.tensor([1.0, 0.0, 0.0]))
-        if perp.norm() < 1e-6:
-            perp = torch.linalg.cross(a, torch.tensor([0.0, 1.0, 0.0]))
-        return kin.rotvec_to_matrix(perp / perp.norm() * np.pi)
-    return kin.rotvec_to_matrix(axis / s * torch.atan2(s, c))
-
-
-def _a_pose_rotvecs(body: Body, canonical: CanonicalPose) -> torch.Tensor:
-    """Rotations (rest -> canonical) aiming each limb segment along its A-pose direction,
-    parents first, so every segment lands exactly where the canonical pose says."""
-    a, b = np.radians(canonical.arm_angle_deg), np.radians(canonical.leg_angle_deg)
-    arm = {1: torch.tensor([np.cos(a), -np.sin(a), 0.0], dtype=torch.float32)}
-    arm[-1] = arm[1] * torch.tensor([-1.0, 1.0, 1.0])
-    leg = {1: torch.tensor([np.sin(b), -np.cos(b), 0.0], dtype=torch.float32)}
-    leg[-1] = leg[1] * torch.tensor([-1.0, 1.0, 1.0])
-    chains = []
-    for side, s in (("l", 1), ("r", -1)):
-        chains.append((f"{side}_shoulder", f"{side}_elbow", arm[s]))
-        chains.append((f"{side}_hip", f"{side}_knee", leg[s]))
-        if canonical.straighten:
-            chains.append((f"{side}_elbow", f"{side}_wrist", arm[s]))
-            chains.append((f"{side}_knee", f"{side}_ankle", leg[s]))
-            chains.append((f"{side}_wrist", f"{side}_hand_tip", arm[s]))
-    pose = body.zero_pose()
-    for joint, child, target in sorted(chains, key=lambda c: body.joint_index(c[0])):
-        j, c = body.joint_index(joint), body.joint_index(child)
-        if c not in _descendants(body.parents, j):
-            continue
-        G = body.transforms(pose)
-        heads = (G[:, :3, :3] @ body.joints[..., None])[..., 0] + G[:, :3, 3]
-        Q = _rotation_between(heads[c] - heads[j], target)
-        Rp = G[body.parents[j], :3, :3] if j > 0 else torch.eye(3)
-        Rj = kin.rotvec_to_matrix(pose.rotvecs[j])
-        pose.rotvecs[j] = kin.matrix_to_rotvec(Rp.T @ Q @ Rp @ Rj)
-    return pose.rotvecs
-
-
-def _descendants(parents: list[int], j: int) -> set[int]:
-    out = {j}
-    for k in range(j + 1, len(parents)):
-        if parents[k] in out:
-            out.add(k)
-    return out - {j}
-

@@ -13,7 +13,8 @@ import numpy as np
 import torch
 
 from pfavatar.body import kinematics as kin
-from pfavatar.body.model import Body, Pose, _rotation_between
+from pfavatar.body.a_pose import rotation_between
+from pfavatar.body.model import Body, Pose
 from pfavatar.errors import InputError
 
 
@@ -59,7 +60,7 @@ def retarget_global(body: Body, source_global: dict[str, np.ndarray], source_res
             C = np.eye(3)
             ours = (body.joints[children[j]] - body.joints[j]).double() if j in children else torch.zeros(3)
             if name in source_rest_dirs and float(ours.norm()) > 1e-6:
-                C = _rotation_between(ours, torch.as_tensor(source_rest_dirs[name], dtype=torch.float64)).numpy()
+                C = rotation_between(ours, torch.as_tensor(source_rest_dirs[name], dtype=torch.float64)).numpy()
             glob[j] = source_global[name] @ C
             rot[j] = kin.matrix_to_rotvec(torch.as_tensor(parent.T @ glob[j])).numpy()
         else:

@@ -29,6 +29,7 @@ from pfavatar.diffusion import lora
 from pfavatar.diffusion.backends import (
     Components, DiffusionConfig, autocast, autocast_dtype, cast_frozen, check_resolution, device_of, load_components,
 )
+from pfavatar.diffusion.cppl import Batch, split_loss
 from pfavatar.diffusion.data import TupleSet
 from pfavatar.diffusion.skeletons import GRID_VIEWS
 from pfavatar.io.atomic import atomic_dir, write_json
@@ -82,44 +83,6 @@ class ControlBoothConfig:
 _NOT_TRAINING = {"max_steps", "checkpoint_every", "checkpoints_keep"} | {
     f for f in ControlBoothConfig.__dataclass_fields__ if f.startswith("sample_")
 }
-
-
-@dataclass
-class Batch:
-    """One step's samples: the first `n_instance` rows are album tuples, the rest priors."""
-
-    latents: torch.Tensor
-    input_ids: torch.Tensor
-    controls: torch.Tensor | None
-    masks: torch.Tensor | None
-    noise: torch.Tensor
-    timesteps: torch.Tensor
-    n_instance: int
-    instance_idx: list[int]
-    prior_idx: list[int]
-
-
-def snr_weights(noise_scheduler, timesteps: torch.Tensor, gamma: float) -> torch.Tensor:
-    """Min-SNR loss weights for these timesteps (ones when gamma is 0)."""
-    if gamma <= 0:
-        return torch.ones(timesteps.shape, dtype=torch.float32, device=timesteps.device)
-    from diffusers.training_utils import compute_snr
-
-    snr = compute_snr(noise_scheduler, timesteps)
-    w = torch.clamp(snr, max=gamma) / snr
-    if noise_scheduler.config.prediction_type == "v_prediction":
-        w = torch.clamp(snr, max=gamma) / (snr + 1)
-    return w
-
-
-def split_loss(per_sample: torch.Tensor, timesteps: torch.Tensor, n_instance: int, noise_scheduler, gamma: float):
-    """(L_rec, L_cppl) from per-sample losses, each half weighted on its own timesteps."""
-    inst, prior = per_sample[:n_instance], per_sample[n_instance:]
-    rec = (snr_weights(noise_scheduler, timesteps[:n_instance], gamma) * inst).mean()
-    if prior.numel() == 0:
-        return rec, torch.zeros((), device=per_sample.device)
-    cppl = (snr_weights(noise_scheduler, timesteps[n_instance:], gamma) * prior).mean()
-    return rec, cppl
 
 
 class ControlBooth:

@@ -47,7 +47,7 @@ def untextured(nerf_cfg: NerfConfig, body, occupancy_cfg, device: torch.device) 
     return field, occupancy
 
 
-def main(argv=None):
+def parse_args(argv=None):
     p = common.parser(__doc__, threads=0)
     p.add_argument("--nerf", required=True, help="resolved `nerf` config as JSON")
     p.add_argument("--body", required=True, help="resolved `body` config as JSON")
@@ -59,93 +59,113 @@ def main(argv=None):
     p.add_argument("--evaluate", default="{}", help="resolved `evaluate` config as JSON (its LPIPS network scores the held-out photos)")
     p.add_argument("--out", required=True)
     common.add_device(p)
-    args = p.parse_args(argv)
+    return p.parse_args(argv)
+
+
+def evaluate(tmp: Path, views: list[dict], cams, avatar: Avatar, inits: dict, gt_folder: Path | None, held_out: list,
+             cfg: RenderOutputsConfig, nerf_cfg: NerfConfig, args) -> tuple[dict, list | None]:
+    """(evaluation.json's content, the GT views): the refined fit's accuracy on a synthetic album,
+    the views and untextured bodies against the GT views, and the held-out photos."""
+    evaluation, gts = {}, None
+    src, synthetic = Path(args.avatar), Path(args.album).parent
+    refined = [r for r in json.loads((src / "photo_params.json").read_text()) if "w2c" in r]
+    if cfg.evaluate and refined and (synthetic / "gt" / "photos.json").is_file():  # the fit once BoothAvatar refined its cameras
+        fit = json.loads((Path(args.bodyfit) / "fit.json").read_text())
+        evaluation["fit_refined"] = fit_accuracy(refined_fit(fit, refined), synthetic)
+    if gt_folder is not None:
+        gts = load_gt(gt_folder, cfg.view_size)
+        for yaw, (rgb, _) in zip(GT_YAWS, gts):
+            write_png(tmp / "views" / f"gt_{yaw:03d}.png", rgb)
+        evaluation["avatar"] = evaluate_views([(v["rgb"], v["alpha"]) for v in views], gts)
+        for key, (init, init_occ) in inits.items():
+            with torch.no_grad():
+                iv = render_cameras(init, init_occ, cams, nerf_cfg)
+            evaluation[key] = evaluate_views([(v["rgb"], v["alpha"]) for v in iv], gts)
+        evaluation["gt"] = str(gt_folder)
+    if held_out:
+        networks = load_networks(from_dict(EvaluateConfig, json.loads(args.evaluate), prefix="evaluate"), families=("lpips",))
+        evaluation["holdout"] = {"avatar": holdout_scores(avatar, held_out, nerf_cfg.render, networks.lpips)}
+        if "body_init" in inits:
+            evaluation["holdout"]["body_init"] = holdout_scores(Avatar(*inits["body_init"], avatar.body), held_out,
+                                                                nerf_cfg.render, networks.lpips)
+        evaluation["holdout"]["unavailable"] = networks.unavailable
+    return evaluation, gts
+
+
+def summary_lines(samples: dict, src: Path, evaluation: dict, coverage: dict) -> list[str]:
+    """The summary's text: steps, album photos used, coverage, the scores."""
+    lines = [f"subject {samples['subject']}  steps {json.loads((src / 'manifest.json').read_text()).get('steps')}"]
+    report = json.loads((src / "album_report.json").read_text())
+    if report:
+        used = [r for r in report if r.get("used")]
+        lines.append(f"album photos used by the photometric term: {len(used)}/{len(report)}; mean share of the mask "
+                     f"reached by the fitted body {np.mean([r['mask_coverage'] for r in used]) if used else float('nan'):.2f}")
+    lines += coverage_lines(coverage)
+    for k, v in evaluation.get("holdout", {}).items():
+        if k != "unavailable":
+            lines.append(f"held-out photos, {k}: PSNR in the person mask {v['mean']['psnr']:.2f} dB  SSIM {v['mean']['ssim']:.3f}")
+    for k in ("avatar", "body_init", "configured_body_init"):
+        if k in evaluation:
+            m = evaluation[k]["mean"]
+            lines.append(f"{k}: PSNR {m['psnr']:.2f} dB  PSNR in union of masks {m['psnr_union']:.2f} dB  "
+                         f"SSIM {m['ssim']:.3f}  mask IoU {m['mask_iou']:.3f}")
+    return lines
+
+
+def write_page(tmp: Path, prep: Path, subject: str, gt: bool, evaluation: dict, coverage: dict, lines: list[str]) -> None:
+    """index.html, the offline page (with the rigged avatar's viewer when the exports were written)."""
+    sheet = prep / "contact_sheet.png"
+    if sheet.is_file():
+        shutil.copy2(sheet, tmp / "contact_sheet.png")
+    exports = json.loads((tmp / "exports.json").read_text()) if (tmp / "exports.json").is_file() else None
+    if exports:
+        write_viewer(tmp / "viewer.js")
+        write_models(tmp / "models.js", glb=tmp / "avatar_rigged.glb", vrm=tmp / "avatar.vrm")
+    avatar_page(tmp, subject, yaws=GT_YAWS, gt=gt, evaluation=evaluation, coverage=coverage_lines(coverage),
+                exports=exports, notes=lines[:2])
+
+
+def main(argv=None):
+    args = parse_args(argv)
     common.start(args)
     cfg = common.parse_params(RenderOutputsConfig, args.params, "render")
     nerf_cfg = from_dict(NerfConfig, json.loads(args.nerf), prefix="nerf")
     started = time.time()
-    src = Path(args.avatar)
+    src, prep = Path(args.avatar), Path(args.prep)
     body_cfg = from_dict(BodyConfig, json.loads(args.body), prefix="body")
     device = common.device(args.device)
     avatar = load_avatar(src, body_cfg, device)
-    field, occupancy, body = avatar.field, avatar.occupancy, avatar.body
     gt_folder = gt_views_folder(Path(args.album)) if cfg.evaluate else None
-    cams = protocol_cameras(body, cfg.view_size, gt_folder)
-    evaluation = {}
-    samples = json.loads((Path(args.prep) / "samples.json").read_text())
-    held_out = load_holdout_inputs(src, Path(args.bodyfit), Path(args.prep), body, cfg.holdout_size) if cfg.evaluate else []
-    refined = [r for r in json.loads((src / "photo_params.json").read_text()) if "w2c" in r]
-    synthetic = Path(args.album).parent if (Path(args.album).parent / "gt" / "photos.json").is_file() else None
+    cams = protocol_cameras(avatar.body, cfg.view_size, gt_folder)
+    samples = json.loads((prep / "samples.json").read_text())
+    held_out = load_holdout_inputs(src, Path(args.bodyfit), prep, avatar.body, cfg.holdout_size) if cfg.evaluate else []
     inits = {}  # the untextured starting bodies: the fitted one (GT views and held-out photos) and the configured one (GT views)
     if cfg.evaluate_body_init and (gt_folder is not None or held_out):
-        inits["body_init"] = untextured(nerf_cfg, body, occupancy.cfg, device)
+        inits["body_init"] = untextured(nerf_cfg, avatar.body, avatar.occupancy.cfg, device)
     if cfg.evaluate_body_init and gt_folder is not None:
-        inits["configured_body_init"] = untextured(nerf_cfg, build_body(body_cfg), occupancy.cfg, device)
+        inits["configured_body_init"] = untextured(nerf_cfg, build_body(body_cfg), avatar.occupancy.cfg, device)
     with atomic_dir(args.out) as tmp:
         for name in ("avatar.safetensors", "avatar.json", "loss_curves.png", "album_report.json", "photo_params.json", "loss_log.json", "loss_log.csv"):
             shutil.copy2(src / name, tmp / name)
-        views = write_avatar_files(tmp, field, occupancy, cams, cfg, nerf_cfg, body, samples["subject"])
-        if cfg.evaluate and refined and synthetic is not None:  # the fit's accuracy once BoothAvatar refined its cameras
-            fit = json.loads((Path(args.bodyfit) / "fit.json").read_text())
-            evaluation["fit_refined"] = fit_accuracy(refined_fit(fit, refined), synthetic)
-        if gt_folder is not None:
-            gts = load_gt(gt_folder, cfg.view_size)
-            for yaw, (rgb, _) in zip(GT_YAWS, gts):
-                write_png(tmp / "views" / f"gt_{yaw:03d}.png", rgb)
-            evaluation["avatar"] = evaluate_views([(v["rgb"], v["alpha"]) for v in views], gts)
-            for key, (init, init_occ) in inits.items():
-                with torch.no_grad():
-                    iv = render_cameras(init, init_occ, cams, nerf_cfg)
-                evaluation[key] = evaluate_views([(v["rgb"], v["alpha"]) for v in iv], gts)
-            evaluation["gt"] = str(gt_folder)
-        if held_out:
-            networks = load_networks(from_dict(EvaluateConfig, json.loads(args.evaluate), prefix="evaluate"), families=("lpips",))
-            evaluation["holdout"] = {"avatar": holdout_scores(avatar, held_out, nerf_cfg.render, networks.lpips)}
-            if "body_init" in inits:
-                evaluation["holdout"]["body_init"] = holdout_scores(Avatar(*inits["body_init"], body), held_out, nerf_cfg.render, networks.lpips)
-            evaluation["holdout"]["unavailable"] = networks.unavailable
+        views = write_avatar_files(tmp, avatar.field, avatar.occupancy, cams, cfg, nerf_cfg, avatar.body, samples["subject"])
+        evaluation, gts = evaluate(tmp, views, cams, avatar, inits, gt_folder, held_out, cfg, nerf_cfg, args)
         if evaluation:
             write_json(tmp / "evaluation.json", evaluation)
             common.log.info("evaluation: %s", {k: v["mean"] for k, v in evaluation.items() if isinstance(v, dict) and "mean" in v})
             if "holdout" in evaluation:
                 common.log.info("held-out photos: %s", {k: v["mean"] for k, v in evaluation["holdout"].items() if k != "unavailable"})
-        # the one-page summary
-        root = Path(args.prep).parent.parent
-        album = [read_image(root / s["image"]) for s in samples["samples"] if s.get("kind") == "photo"][:8]
-        grid = Path(args.controlbooth) / "samples.png" if args.controlbooth else None
-        lines = [f"subject {samples['subject']}  steps {json.loads((src / 'manifest.json').read_text()).get('steps')}"]
-        report = json.loads((src / "album_report.json").read_text())
-        if report:
-            used = [r for r in report if r.get("used")]
-            lines.append(f"album photos used by the photometric term: {len(used)}/{len(report)}; mean share of the mask "
-                         f"reached by the fitted body {np.mean([r['mask_coverage'] for r in used]) if used else float('nan'):.2f}")
         coverage = json.loads((Path(args.bodyfit) / "coverage.json").read_text())
         write_json(tmp / "coverage.json", coverage)
-        lines += coverage_lines(coverage)
-        if evaluation:
-            for k, v in evaluation.get("holdout", {}).items():
-                if k != "unavailable":
-                    lines.append(f"held-out photos, {k}: PSNR in the person mask {v['mean']['psnr']:.2f} dB  SSIM {v['mean']['ssim']:.3f}")
-            for k in ("avatar", "body_init", "configured_body_init"):
-                if k in evaluation:
-                    m = evaluation[k]["mean"]
-                    lines.append(f"{k}: PSNR {m['psnr']:.2f} dB  PSNR in union of masks {m['psnr_union']:.2f} dB  "
-                                 f"SSIM {m['ssim']:.3f}  mask IoU {m['mask_iou']:.3f}")
+        lines = summary_lines(samples, src, evaluation, coverage)
+        album = [read_image(prep.parent.parent / s["image"]) for s in samples["samples"] if s.get("kind") == "photo"][:8]
+        grid = Path(args.controlbooth) / "samples.png" if args.controlbooth else None
         summary_page(tmp / "summary.png", album, read_image(grid) if grid is not None and grid.is_file() else None,
-                     [v["composite"] for v in views], [g[0] for g in gts] if gt_folder is not None else None,
+                     [v["composite"] for v in views], [g[0] for g in gts] if gts is not None else None,
                      read_image(src / "loss_curves.png"), lines)
         write_json(tmp / "manifest.json", common.manifest("avatar", cfg, None, started, nerf=json.loads(args.nerf),
                                                           evaluation=evaluation["avatar"]["mean"] if "avatar" in evaluation else None))
         if cfg.page:
-            sheet = Path(args.prep) / "contact_sheet.png"
-            if sheet.is_file():
-                shutil.copy2(sheet, tmp / "contact_sheet.png")
-            exports = json.loads((tmp / "exports.json").read_text()) if (tmp / "exports.json").is_file() else None
-            if exports:
-                write_viewer(tmp / "viewer.js")
-                write_models(tmp / "models.js", glb=tmp / "avatar_rigged.glb", vrm=tmp / "avatar.vrm")
-            avatar_page(tmp, samples["subject"], yaws=GT_YAWS, gt=gt_folder is not None, evaluation=evaluation,
-                        coverage=coverage_lines(coverage), exports=exports, notes=lines[:2])
+            write_page(tmp, prep, samples["subject"], gt_folder is not None, evaluation, coverage, lines)
 
 
 if __name__ == "__main__":

@@ -32,7 +32,7 @@ from pfavatar.nerf.checkpoint import save_field
 from pfavatar.nerf.config import NerfConfig
 
 
-def main(argv=None):
+def parse_args(argv=None):
     p = common.parser(__doc__, threads=0)
     p.add_argument("--edit", required=True, help="the edit's name under tryon.edits")
     p.add_argument("--boothavatar", required=True, help="resolved `boothavatar` config as JSON (SDS, cameras, L_geo)")
@@ -46,7 +46,26 @@ def main(argv=None):
     p.add_argument("--album", required=True, help="the album folder (a synthetic album's GT cameras give the views)")
     p.add_argument("--work", required=True, help="resumable state folder, kept across runs")
     p.add_argument("--out", required=True)
-    args = p.parse_args(argv)
+    return p.parse_args(argv)
+
+
+def write_region_outputs(tmp: Path, trainer: TryOn, original: list[dict], views: list[dict], cams, args, edit) -> dict:
+    """views/region_*.png (where the region projects, before or after) and tryon.json; returns the
+    views' change inside and outside the region."""
+    masks = [region_projection(o, c, trainer.region) | region_projection(e, c, trainer.region)
+             for o, e, c in zip(original, views, cams)]
+    for yaw, m in zip((0, 90, 180, 270), masks):
+        write_png(tmp / "views" / f"region_{yaw:03d}.png", m.astype(np.float32))
+    change = region_change([v["composite"] for v in original], [v["composite"] for v in views], masks)
+    common.log.info("change of the views: %.4f inside the region, %.4f outside", change["inside_mean_abs"],
+                    change["outside_mean_abs"])
+    write_json(tmp / "tryon.json", {"edit": args.edit, "prompt": edit.prompt, "region": edit.region,
+                                    "sds_prompt": trainer.prompt_for("front", "body"), "change": change})
+    return {"change": change, "masks": masks}
+
+
+def main(argv=None):
+    args = parse_args(argv)
     common.start(args)
     started = time.time()
     cfg = common.parse_params(TryOnConfig, args.params, "tryon")
@@ -81,16 +100,8 @@ def main(argv=None):
                           "steps": trainer.step, "body": body.to_json()})
         views = write_avatar_files(tmp, trainer.field, trainer.occupancy, cams, render_cfg, nerf_cfg, body,
                                    f"{meta['subject']} ({args.edit})")
-        after = [v["composite"] for v in views]
-        masks = [region_projection(o, c, trainer.region) | region_projection(e, c, trainer.region)
-                 for o, e, c in zip(original, views, cams)]
-        for yaw, m in zip((0, 90, 180, 270), masks):
-            write_png(tmp / "views" / f"region_{yaw:03d}.png", m.astype(np.float32))
-        change = region_change(before, after, masks)
-        common.log.info("change of the views: %.4f inside the region, %.4f outside", change["inside_mean_abs"],
-                        change["outside_mean_abs"])
-        write_json(tmp / "tryon.json", {"edit": args.edit, "prompt": edit.prompt, "region": edit.region,
-                                        "sds_prompt": trainer.prompt_for("front", "body"), "change": change})
+        region = write_region_outputs(tmp, trainer, original, views, cams, args, edit)
+        change, masks, after = region["change"], region["masks"], [v["composite"] for v in views]
         write_loss_log(history, tmp, "tryon")
         page(tmp / "summary.png", [
             ("original avatar: views 0/90/180/270", before, 300),

@@ -220,6 +220,11 @@ def build_tables(res: SetResults, set_name: str, backend: str, unavailable: dict
                [row for t in res.tracks for row in ((f"{t}: avatar", res.mean(t, _avatar_image)),
                                                      (f"{t}: untextured body", res.mean(t, _body_init_image)))],
                PAPER["table3"])
+    return [t1, t2, t3, t4, t5, timing_table(res, runs, where)]
+
+
+def timing_table(res: SetResults, runs: tuple[int, int], where: str) -> Table:
+    """Wall time per stage and variant; a stage a variant shares with the default run is marked so."""
     timing = Table("timing", "Wall time per stage and variant (s)",
                    f"Mean over the subjects of the rules' benchmark files. (default run) = the default run's output, computed "
                    f"once and shared by every variant that leaves the stage and its upstream stages alone; 'added' sums the "
@@ -240,7 +245,7 @@ def build_tables(res: SetResults, set_name: str, backend: str, unavailable: dict
                 added = None if values[stage] is None else added + values[stage]
         values["added"] = added
         timing.rows.append((v, values))
-    return [t1, t2, t3, t4, t5, timing]
+    return timing
 
 
 def _best(table: Table) -> dict[str, set[str]]:

@@ -125,18 +125,9 @@ def bake_texture(body: Body, look: Look, size: int = 1024, rng: np.random.Genera
     xy = torch.stack([uv[:, 0] * size, (1 - uv[:, 1]) * size], -1)
     frags = rasterize_2d(xy, torch.ones(len(uv)), body.uv_faces, size, size)
     covered = frags.mask.numpy()
-    pos = interpolate(frags, body.faces, body.vertices).numpy()[covered]
-    face = frags.face.numpy()[covered]
-    corner = body.faces[torch.as_tensor(face), 0].numpy()
-    part = body.part_labels.numpy()[corner]
-    bone = np.array(body.joint_names)[body.skin_indices[:, 0].numpy()[corner]]
-    stem = np.array([b.split(".")[0] for b in bone])
-
-    kp, _ = body.keypoints()
-    kp = kp.numpy()
-    eye_y, ear_z, ear_y = kp[14:16, 1].mean(), kp[16:18, 2].mean(), kp[16:18, 1].mean()
-    hip_y, knee_y, ankle_y = kp[[8, 11], 1].mean(), kp[[9, 12], 1].mean(), kp[[10, 13], 1].mean()
-    sh = {s: kp[i] for s, i in (("l", 5), ("r", 2))}
+    pos = interpolate(frags, body.faces, body.vertices).numpy()[covered]  # each texel's point on the body
+    corner = body.faces[torch.as_tensor(frags.face.numpy()[covered]), 0].numpy()
+    kp = body.keypoints()[0].numpy()
 
     col = np.tile(np.array(SKIN_TONES[look.skin], dtype=np.float32), (len(pos), 1))
     col *= 1.0 + 0.04 * rng.standard_normal((len(pos), 1)).astype(np.float32)
@@ -144,7 +135,20 @@ def bake_texture(body: Body, look: Look, size: int = 1024, rng: np.random.Genera
     col = col * (1 - 0.55 * masks["lips"][:, None]) + 0.55 * masks["lips"][:, None] * np.array([0.72, 0.3, 0.32])
     col *= (1 - 0.25 * masks["eyelids"])[:, None]
     col *= (1 - 0.1 * masks["ears"])[:, None]
+    part = body.part_labels.numpy()[corner]
+    _paint_head(col, pos, part, corner, body, look, kp)
+    bone = np.array(body.joint_names)[body.skin_indices[:, 0].numpy()[corner]]
+    _paint_outfit(col, pos, part, np.array([b.split(".")[0] for b in bone]), look, kp)
 
+    tex = np.zeros((size, size, 3), dtype=np.float32)
+    tex[covered] = np.clip(col, 0, 1)
+    return _bleed(tex, covered)
+
+
+def _paint_head(col: np.ndarray, pos: np.ndarray, part: np.ndarray, corner: np.ndarray, body: Body, look: Look,
+                kp: np.ndarray) -> None:
+    """Brows, eyes and hair on the texels `col` (at body points `pos`, body part `part`)."""
+    eye_y, ear_z, ear_y = kp[14:16, 1].mean(), kp[16:18, 2].mean(), kp[16:18, 1].mean()
     head = part == 1
     # Brows: two bands above the eyes on the face.
     brow = head & (pos[:, 2] > ear_z + 0.06) & (pos[:, 1] > eye_y + 0.014) & (pos[:, 1] < eye_y + 0.026) & \
@@ -172,15 +176,18 @@ def bake_texture(body: Body, look: Look, size: int = 1024, rng: np.random.Genera
         hair |= (part == 0) & (pos[:, 2] < kp[1, 2] - 0.02) & (pos[:, 1] > kp[1, 1] - 0.15) & (np.abs(pos[:, 0]) < 0.14)
     col[hair] = hair_c * (1.0 + 0.15 * np.sin(pos[hair, 0] * 400))[:, None]
 
-    # Outfit.
+
+def _paint_outfit(col: np.ndarray, pos: np.ndarray, part: np.ndarray, stem: np.ndarray, look: Look, kp: np.ndarray) -> None:
+    """Top (with its sleeves and neckline), bottom (to its hem) and shoes; `stem` = each texel's bone name."""
+    hip_y, knee_y, ankle_y = kp[[8, 11], 1].mean(), kp[[9, 12], 1].mean(), kp[[10, 13], 1].mean()
     on_arm = np.isin(stem, ARM_BONES)
     on_leg = np.isin(stem, LEG_BONES)
     arm_t = np.zeros(len(pos))
-    for s in ("l", "r"):
+    for s, i in (("l", 5), ("r", 2)):
         sign = 1 if s == "l" else -1
         m = on_arm & (np.sign(pos[:, 0]) == sign)
         direction = np.array([sign * 0.7071, -0.7071, 0.0])
-        arm_t[m] = (pos[m] - sh[s]) @ direction
+        arm_t[m] = (pos[m] - kp[i]) @ direction
     neck_y = kp[1, 1]
     neckline = (pos[:, 1] > neck_y - 0.05) & (np.abs(pos[:, 0]) < 0.07) & (pos[:, 2] > kp[1, 2])
     torso = (part == 0) & ~on_arm & ~on_leg & (pos[:, 1] > hip_y - 0.02) & (pos[:, 1] < neck_y + 0.02) & ~neckline
@@ -193,10 +200,6 @@ def bake_texture(body: Body, look: Look, size: int = 1024, rng: np.random.Genera
     col[top] = _pattern(look.top, pos[top])
     col[bottom] = _pattern(look.bottom, pos[bottom])
     col[shoes] = _pattern(look.shoes, pos[shoes])
-
-    tex = np.zeros((size, size, 3), dtype=np.float32)
-    tex[covered] = np.clip(col, 0, 1)
-    return _bleed(tex, covered)
 
 
 def _bleed(tex: np.ndarray, covered: np.ndarray, iterations: int = 4) -> np.ndarray:

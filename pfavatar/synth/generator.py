@@ -131,6 +131,19 @@ def ground_truth_fit(album: str | Path, ids: list[str]) -> dict:
         for i in ids]}
 
 
+def write_gt_views(folder: Path, body, draw, size: int) -> None:
+    """The canonical body's ground-truth views (yaw 0/90/180/270 over white) and their cameras.json."""
+    cams = {}
+    for yaw in GT_YAWS:
+        cam = gt_camera(body, yaw, size)
+        r = draw(cam, body.vertices, gt_light(cam), (1.0, 1.0, 1.0))
+        write_png(folder / f"rgb_{yaw:03d}.png", r.rgb)
+        write_png(folder / f"mask_{yaw:03d}.png", r.alpha)
+        cams[f"{yaw:03d}"] = cam.to_json()
+    write_json(folder / "cameras.json", {"cameras": cams, "background": [1.0, 1.0, 1.0],
+                                         "light": "gt_light: from the viewer and 0.6 above; ambient 0.6, diffuse 0.45"})
+
+
 def generate(cfg: SynthConfig, name: str, out: Path) -> dict:
     """Write a whole album into the (empty) folder `out`; returns a summary."""
     rng = np.random.default_rng(album_seed(cfg, name))
@@ -148,16 +161,7 @@ def generate(cfg: SynthConfig, name: str, out: Path) -> dict:
         return render_mesh(camera, verts, body.faces, uv=body.uv, uv_faces=body.uv_faces, texture=tex,
                            light=lt, background=bg, supersample=cfg.supersample)
 
-    cams = {}
-    for yaw in GT_YAWS:
-        cam = gt_camera(body, yaw, cfg.gt_size)
-        r = draw(cam, body.vertices, gt_light(cam), (1.0, 1.0, 1.0))
-        write_png(gt / "views" / f"rgb_{yaw:03d}.png", r.rgb)
-        write_png(gt / "views" / f"mask_{yaw:03d}.png", r.alpha)
-        cams[f"{yaw:03d}"] = cam.to_json()
-    write_json(gt / "views" / "cameras.json", {"cameras": cams, "background": [1.0, 1.0, 1.0],
-                                               "light": "gt_light: from the viewer and 0.6 above; ambient 0.6, diffuse 0.45"})
-
+    write_gt_views(gt / "views", body, draw, cfg.gt_size)
     records = []
     for i in tqdm(range(cfg.n_photos), desc=f"synth {name}", leave=False):
         pid = f"img_{i + 1:04d}"

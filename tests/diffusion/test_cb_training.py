@@ -7,7 +7,7 @@ import torch
 
 from cb_support import CFG, eval_loss, fixed_batch, make
 from pfavatar.diffusion.backends import load_components, resolve_source
-from pfavatar.diffusion.controlbooth import split_loss
+from pfavatar.diffusion.cppl import split_loss
 
 
 def test_loss_on_fixed_album_goes_down(backend, album_json, prior_dir):

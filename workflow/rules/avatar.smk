@@ -1,33 +1,7 @@
-# Stage 2: the album body fit, BoothAvatar and the finished avatar.
-#   bodyfit/<subject>/      shared body shape + per-photo pose and camera (fit.json), album coverage, fit accuracy on synthetic albums, overlay.png
-#   boothavatar/<subject>/  canonical NeRF (avatar.safetensors + .json), loss history + curves, album fit report, validation renders
+# Stage 2: BoothAvatar and the finished avatar (the album body fit they start from: body.smk).
+#   boothavatar/<subject>/  canonical NeRF (avatar.safetensors + .json), loss_log.json/.csv + loss_curves.png, album fit report, validation renders
 #   avatar/<subject>/       the deliverable: NeRF, 4 GT-protocol views + masks, turntable.mp4, avatar.glb, avatar_rigged.glb (textured),
 #                           avatar.vrm, avatar.obj, index.html (the offline page), summary.png, evaluation.json, coverage.json
-
-
-rule bodyfit:
-    input:
-        prep="prep/{subject}",
-        album=synth_album,
-    output:
-        directory("bodyfit/{subject}"),
-    params:
-        cfg=stage_json("bodyfit"),
-        body=stage_json("bodyfit", "body"),
-        digest=digests("bodyfit"),
-        album=album,
-    conda:
-        "../../envs/pfavatar.yaml"
-    log:
-        "logs/bodyfit/{subject}.log",
-    benchmark:
-        "benchmarks/bodyfit/{subject}.tsv"
-    threads: 2
-    resources:
-        mem_mb=4000,
-    shell:
-        "python -m pfavatar.entry.bodyfit --params {params.cfg:q} --body {params.body:q} --samples {input.prep}/samples.json"
-        " --data-root . --album {params.album:q} --threads {threads} --out {output} --log {log}"
 
 
 rule boothavatar:

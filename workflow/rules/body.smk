@@ -1,6 +1,8 @@
-# Body model, synthetic OOTD albums and CPPL prior skeletons.
+# Body model: synthetic OOTD albums, CPPL prior skeletons and the album body fit.
 #   data/synth/{name}                  a synthetic album with 3D ground truth (under results/)
 #   prior_poses/{n}_{size}_{seed}      skeleton maps of random plausible poses (PNG + JSON per map)
+#   bodyfit/<subject>/                 shared body shape + per-photo pose and camera (fit.json), album coverage, fit accuracy
+#                                      on synthetic albums, overlay.png (config section bodyfit:)
 
 
 rule synth:
@@ -47,3 +49,28 @@ rule prior_poses:
     shell:
         "python -m pfavatar.entry.prior_poses --params {params.cfg:q} --n {wildcards.n} --size {wildcards.size} "
         "--seed {wildcards.seed} --out {output} --threads {threads} --log {log}"
+
+
+rule bodyfit:
+    input:
+        prep="prep/{subject}",
+        album=synth_album,
+    output:
+        directory("bodyfit/{subject}"),
+    params:
+        cfg=stage_json("bodyfit"),
+        body=stage_json("bodyfit", "body"),
+        digest=digests("bodyfit"),
+        album=album,
+    conda:
+        "../../envs/pfavatar.yaml"
+    log:
+        "logs/bodyfit/{subject}.log",
+    benchmark:
+        "benchmarks/bodyfit/{subject}.tsv"
+    threads: 2
+    resources:
+        mem_mb=4000,
+    shell:
+        "python -m pfavatar.entry.bodyfit --params {params.cfg:q} --body {params.body:q} --samples {input.prep}/samples.json"
+        " --data-root . --album {params.album:q} --threads {threads} --out {output} --log {log}"
