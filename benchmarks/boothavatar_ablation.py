@@ -28,11 +28,11 @@ from pfavatar.body.config import body_model
 from pfavatar.body.fit import AlbumFit
 from pfavatar.synth.generator import ground_truth_fit
 from pfavatar.config import deep_merge, from_dict
-from pfavatar.settings import load_yaml
+from pfavatar.workflow_config import load_yaml
 from pfavatar.io.images import write_png
 from pfavatar.evaluate.metrics import composite, evaluate_views
 from pfavatar.nerf.occupancy import OccupancyGrid
-from pfavatar import settings
+from pfavatar import workflow_config
 
 VARIANTS = {
     "full": {},
@@ -65,12 +65,12 @@ def main():
     config = load_yaml(args.config)
     if args.overrides:
         config = deep_merge(config, load_yaml(args.overrides))
-    results = Path(args.results or root / settings.PathsConfig(**(config.get("paths") or {})).results)
-    model = body_model(settings.stage_config(config, "body", args.subject))
+    results = Path(args.results or root / workflow_config.PathsConfig(**(config.get("paths") or {})).results)
+    model = body_model(workflow_config.stage_config(config, "body", args.subject))
     fitted = AlbumFit.from_json(json.loads((results / "bodyfit" / args.subject / "fit.json").read_text()), model)
-    nerf = settings.stage_config(config, "nerf", args.subject)
-    base = settings.stage_dict(config, "boothavatar", args.subject)
-    album_dir = Path(str(settings.subject_config(config, args.subject).album).replace("{results}", str(results)))
+    nerf = workflow_config.stage_config(config, "nerf", args.subject)
+    base = workflow_config.stage_dict(config, "boothavatar", args.subject)
+    album_dir = Path(str(workflow_config.subject_config(config, args.subject).album).replace("{results}", str(results)))
     gt_folder = gt_views_folder(album_dir if album_dir.is_absolute() else root / album_dir)
     if gt_folder is None:
         raise SystemExit(f"{album_dir}: no ../gt/views (not a synthetic album)")
@@ -99,9 +99,9 @@ def main():
             if cfg.weights.sds != 0.0:
                 from pfavatar.diffusion.guidance import GuidanceModel
 
-                backend = settings.stage_config(config, "diffusion", args.subject)
+                backend = workflow_config.stage_config(config, "diffusion", args.subject)
                 if backend.builtin_cache and not Path(backend.builtin_cache).is_absolute():
-                    backend = from_dict(type(backend), {**settings.stage_dict(config, "diffusion", args.subject),
+                    backend = from_dict(type(backend), {**workflow_config.stage_dict(config, "diffusion", args.subject),
                                                         "builtin_cache": str(results / backend.builtin_cache)}, "diffusion")
                 guidance = GuidanceModel.load(backend, results / "controlbooth" / args.subject if cfg.personalized else None,
                                               pose_conditioning=cfg.sds.skeleton, root=root)

@@ -3,7 +3,7 @@
 Each stage declares a dataclass (its schema); `from_dict` checks every key and type, rejects
 unknown keys, and fills defaults. Nested (and generic) dataclasses, tuples, lists, dicts,
 Optional and Literal are supported. Bounds are declared on the type with annotated-types,
-`Annotated[int, Ge(1)]`, and read both here and by the JSON schema (pfavatar.schema).
+`Annotated[int, Ge(1)]`, and read both here and by the JSON schema (pfavatar.config_schema).
 """
 
 from __future__ import annotations

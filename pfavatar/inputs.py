@@ -12,7 +12,7 @@ import json
 import sys
 from pathlib import Path
 
-from pfavatar import settings, variants
+from pfavatar import variants, workflow_config
 from pfavatar.diffusion.priors import BODY_POSES, body_poses_folder, prior_set_name
 from pfavatar.errors import InputError
 from pfavatar.io.photos import list_album
@@ -28,9 +28,9 @@ class Inputs:
 
     def __init__(self, config: dict, root: Path, results: Path):
         self.config, self.root, self.results = config, Path(root), Path(results)
-        self.paths = settings.PathsConfig(**(config.get("paths") or {}))
+        self.paths = workflow_config.PathsConfig(**(config.get("paths") or {}))
         self.configured = set(config.get("subjects") or {})
-        self.variants = settings.variant_names(config)
+        self.variants = workflow_config.variant_names(config)
         self._announced: set[str] = set()
         self.prior_sets = self._prior_sets()
 
@@ -39,7 +39,7 @@ class Inputs:
     def album(self, subject: str) -> Path:
         """The subject's album folder. A folder <paths.data>/<subject>/images is a subject even
         without a config entry (defaults apply; said once per run)."""
-        path = settings.album_path(self.config, subject, self.root)
+        path = workflow_config.album_path(self.config, subject, self.root)
         if subject not in self.configured and subject not in self._announced:
             self._announced.add(subject)
             if not path.is_dir():
@@ -57,7 +57,7 @@ class Inputs:
 
     def synth_name(self, subject: str) -> str | None:
         """The synthetic album name of a subject whose album is under data/synth/<name>/, else None."""
-        path = settings.album_path(self.config, subject, self.root)
+        path = workflow_config.album_path(self.config, subject, self.root)
         synth_root = self.results / "data" / "synth"
         if path.is_relative_to(synth_root) and path != synth_root:
             return path.relative_to(synth_root).parts[0]
@@ -81,12 +81,12 @@ class Inputs:
 
     def captions_file(self, subject: str) -> list[str]:
         """The optional per-image captions file next to the album folder."""
-        path = self.album(subject).parent / settings.stage_config(self.config, "captions", subject).file
+        path = self.album(subject).parent / workflow_config.stage_config(self.config, "captions", subject).file
         return [str(path)] if path.is_file() else []
 
     def subject_words(self, subject: str) -> str:
         """What captions read from the subject entry: its class word and attributes, as JSON."""
-        sub = settings.subject_config(self.config, subject)
+        sub = workflow_config.subject_config(self.config, subject)
         return json.dumps({"class_word": sub.class_word, "attributes": list(sub.attributes)})
 
     def album_folders(self) -> list[str]:
@@ -103,9 +103,9 @@ class Inputs:
         """Name of the prior set a subject (under a variant) trains with: class word + prior, backend
         and body settings. The body is the global `body` section, the one rule prior_poses draws with."""
         def cfg(section, *who):
-            return settings.stage_config(self.config, section, *who)
+            return workflow_config.stage_config(self.config, section, *who)
         return prior_set_name(cfg("priors", subject, variant), cfg("diffusion", subject, variant),
-                              settings.subject_config(self.config, subject).class_word,
+                              workflow_config.subject_config(self.config, subject).class_word,
                               cfg("controlbooth", subject, variant).pose_conditioning, cfg("body"))
 
     def _prior_sets(self) -> dict[str, tuple[str, str | None]]:
@@ -121,7 +121,7 @@ class Inputs:
 
     def subject_priors(self, subject: str, variant: str | None) -> list[str]:
         """The prior set a subject's ControlBooth reads (none with lambda_cppl 0)."""
-        if settings.stage_config(self.config, "controlbooth", subject, variant).lambda_cppl <= 0:
+        if workflow_config.stage_config(self.config, "controlbooth", subject, variant).lambda_cppl <= 0:
             return []
         name = self.prior_set(subject, variant)
         self.prior_sets.setdefault(name, (subject, variant))  # a subject named only on the command line
@@ -140,7 +140,7 @@ class Inputs:
     def prior_pose_maps(self, prior_set: str) -> str:
         """The skeleton-map folder: the prior_poses output (priors.poses: body, n = num_images,
         size = resolution, seed = seed) or the user's folder (relative to results/)."""
-        cfg = settings.stage_config(self.config, "priors", *self.prior_subject(prior_set))
+        cfg = workflow_config.stage_config(self.config, "priors", *self.prior_subject(prior_set))
         return body_poses_folder(cfg) if cfg.poses == BODY_POSES else cfg.poses
 
     # ---- benchmark sets and tables ----
@@ -153,7 +153,7 @@ class Inputs:
         return variants.routes(self.config, subject, variant)
 
     def bench_subjects(self, bench_set: str) -> tuple[str, ...]:
-        sets = settings.bench_config(self.config).sets
+        sets = workflow_config.bench_config(self.config).sets
         if bench_set not in sets:
             raise InputError(f"bench/{bench_set}: no such set under bench.sets; known: {sorted(sets)}")
         return sets[bench_set]
@@ -161,7 +161,7 @@ class Inputs:
     def bench_routes(self, bench_set: str) -> dict[str, dict[str, dict[str, str]]]:
         """{track: {subject: {stage: output folder}}} of a benchmark set (config `bench.tracks`; none:
         one unnamed track, the default run)."""
-        tracks = settings.bench_config(self.config).tracks or (None,)
+        tracks = workflow_config.bench_config(self.config).tracks or (None,)
         return {t or "": {s: self.routes(s, t) for s in self.bench_subjects(bench_set)} for t in tracks}
 
     def bench_inputs(self, bench_set: str) -> list[str]:
@@ -171,7 +171,7 @@ class Inputs:
 
     def table_subjects(self, table_set: str) -> tuple[str, ...]:
         """A tables/<set> target's subjects: a bench.sets name, or one subject."""
-        sets = settings.bench_config(self.config).sets
+        sets = workflow_config.bench_config(self.config).sets
         if table_set in sets:
             return sets[table_set]
         if table_set in self.configured:
@@ -179,15 +179,15 @@ class Inputs:
         raise InputError(f"tables/{table_set}: neither a set under bench.sets nor a subject; known sets: {sorted(sets)}")
 
     def table_inputs(self, table_set: str) -> list[str]:
-        return [f"variants/{v}/{s}.json" for v in settings.table_variants(self.config) for s in self.table_subjects(table_set)]
+        return [f"variants/{v}/{s}.json" for v in workflow_config.table_variants(self.config) for s in self.table_subjects(table_set)]
 
     def stage_runs(self, table_set: str) -> list[int]:
         """[stage runs with sharing, without] of a table set's variants."""
-        plan = variants.plan(self.config, self.table_subjects(table_set), settings.table_variants(self.config))
+        plan = variants.plan(self.config, self.table_subjects(table_set), workflow_config.table_variants(self.config))
         return [plan["stage_runs_shared"], plan["stage_runs_unshared"]]
 
     def table_backends(self, table_set: str) -> dict[str, str]:
-        return {s: settings.stage_config(self.config, "diffusion", s).base_model for s in self.table_subjects(table_set)}
+        return {s: workflow_config.stage_config(self.config, "diffusion", s).base_model for s in self.table_subjects(table_set)}
 
     # ---- motions and videos that drive the avatar ----
 

@@ -14,7 +14,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from pfavatar import settings
+from pfavatar import workflow_config
 from pfavatar.config import config_hash, from_dict, to_dict
 from pfavatar.errors import ConfigError, InputError
 from pfavatar.sections import section_class
@@ -92,7 +92,7 @@ class Tracker:
 
     def section(self, name: str, who: Who) -> dict:
         """`name` resolved for `who` (defaults <- profile <- subject <- variant), paths absolute."""
-        return anchored(name, settings.stage_dict(self.config, name, *(who or ())), self.root)
+        return anchored(name, workflow_config.stage_dict(self.config, name, *(who or ())), self.root)
 
     def handed(self, stage: str, section: str | None, who: Who, refine: Refine | None = None) -> tuple[str, dict]:
         """(section, its resolved config) of what `stage` hands its entry point: its own section when

@@ -1,11 +1,11 @@
 """Ablation variants as workflow objects: where each stage of a (variant, subject) lives.
 
-A variant (config `variants.<name>`) overlays section settings last (see `settings.stage_dict`).
+A variant (config `variants.<name>`) overlays section settings last (see `workflow_config.stage_dict`).
 A stage whose own sections and every upstream stage's are the same under the variant as by
 default is not run again: its output path is the default one (`controlbooth/<subject>`), shared
 by every variant that leaves it alone; otherwise the variant's own copy runs under
 `variants/<variant>/<folder>/<subject>`. What each stage reads and where it comes from is its
-row of the stage table (`pfavatar.stages`); a variant may change only `settings.VARIANT_SECTIONS`,
+row of the stage table (`pfavatar.stages`); a variant may change only `workflow_config.VARIANT_SECTIONS`,
 so preprocessing and the synthetic album are always shared.
 """
 
@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import json
 
-from pfavatar import settings
+from pfavatar import workflow_config
 from pfavatar.stages import GLOBAL, STAGES, VARIANT_STAGES
 
 
@@ -25,7 +25,7 @@ def stage_key(config: dict, stage: str, subject: str, variant: str | None, _memo
         row = STAGES[stage]
         who = (subject, variant)
         memo[stage] = json.dumps({
-            "sections": {s: settings.stage_dict(config, s, *((None,) if scope == GLOBAL else who))
+            "sections": {s: workflow_config.stage_dict(config, s, *((None,) if scope == GLOBAL else who))
                          for s, scope in row.reads.items()},
             "upstream": {u: stage_key(config, u, subject, variant, memo) for u in row.upstream},
         }, sort_keys=True)

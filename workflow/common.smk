@@ -11,7 +11,7 @@ from snakemake.io import IOFile
 from snakemake.settings.types import DeploymentMethod
 from snakemake.utils import min_version, validate
 
-from pfavatar import settings
+from pfavatar import workflow_config
 from pfavatar.errors import PfavatarError
 from pfavatar.inputs import Inputs, video_args as _video_args
 from pfavatar.names import SAFE_NAME
@@ -22,14 +22,14 @@ min_version("9.0")
 
 ROOT = Path(workflow.basedir).resolve()
 try:
-    settings.validate(config)
+    workflow_config.validate(config)
 except PfavatarError as exc:
     raise WorkflowError(f"config/config.yaml: {exc}") from None
-# The same rules as a JSON schema (generated from the dataclasses: pfavatar.schema), for editors
+# The same rules as a JSON schema (generated from the dataclasses: pfavatar.config_schema), for editors
 # and tools. The dataclasses fill the defaults, so the config stays as written (its digests too).
 validate(config, str(ROOT / "workflow" / "schemas" / "config.schema.json"), set_default=False)
 
-PATHS = settings.PathsConfig(**(config.get("paths") or {}))
+PATHS = workflow_config.PathsConfig(**(config.get("paths") or {}))
 RESULTS = (ROOT / PATHS.results).resolve()
 SUBJECT = SAFE_NAME.pattern.strip("^$")
 INPUTS = Inputs(config, ROOT, RESULTS)
@@ -118,7 +118,7 @@ def _explain(section, raw, output):
 def torch_device(wildcards):
     """Param function (untracked: the device changes no result): `diffusion.device`, the device
     of every torch stage, for stages that load no diffusion model."""
-    return settings.stage_config(config, "diffusion", *subject_of(wildcards)).device
+    return workflow_config.stage_config(config, "diffusion", *subject_of(wildcards)).device
 
 
 def tryon_edit(wildcards):
@@ -152,11 +152,11 @@ def subject_words(wildcards):
 
 
 def caption_token(wildcards):
-    return settings.stage_config(config, "captions", wildcards.subject).token
+    return workflow_config.stage_config(config, "captions", wildcards.subject).token
 
 
 def class_word(wildcards):
-    return settings.subject_config(config, wildcards.subject).class_word
+    return workflow_config.subject_config(config, wildcards.subject).class_word
 
 
 # ---- prior sets (stage 1) ----
@@ -171,11 +171,11 @@ def prior_pose_maps(wildcards):
 
 
 def prior_class_word(wildcards):
-    return settings.subject_config(config, prior_subject(wildcards)[0]).class_word
+    return workflow_config.subject_config(config, prior_subject(wildcards)[0]).class_word
 
 
 def prior_pose_conditioning(wildcards):
-    return str(settings.stage_config(config, "controlbooth", *prior_subject(wildcards)).pose_conditioning).lower()
+    return str(workflow_config.stage_config(config, "controlbooth", *prior_subject(wildcards)).pose_conditioning).lower()
 
 
 # ---- benchmark sets, ablation variants, tables ----
@@ -223,11 +223,11 @@ def table_subjects(wildcards):
 
 
 def table_variants():
-    return json.dumps(list(settings.table_variants(config)))
+    return json.dumps(list(workflow_config.table_variants(config)))
 
 
 def table_tracks():
-    return json.dumps(list(settings.bench_config(config).tracks))
+    return json.dumps(list(workflow_config.bench_config(config).tracks))
 
 
 @_stops

@@ -19,7 +19,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Callable, Literal
 
-import numpy as np
 import torch
 from annotated_types import Ge
 from tqdm import tqdm

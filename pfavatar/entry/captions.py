@@ -11,7 +11,7 @@ from pfavatar.io.images import read_png
 from pfavatar.preprocess.captions import CaptionsConfig, compose, load_overrides, make_captioner
 from pfavatar.preprocess.pose import record_arrays
 from pfavatar.preprocess.report import read_report
-from pfavatar.settings import SubjectConfig
+from pfavatar.workflow_config import SubjectConfig
 
 
 def main(argv=None):

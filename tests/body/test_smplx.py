@@ -329,7 +329,7 @@ def test_missing_or_bad_files_name_the_key(tmp_path):
 
 def test_config_section():
     from pfavatar.config import from_dict
-    from pfavatar.settings import load_yaml
+    from pfavatar.workflow_config import load_yaml
     from pfavatar.body.cache import REPO_ROOT
 
     cfg = from_dict(BodyConfig, load_yaml(REPO_ROOT / "config/config.yaml")["body"], "body")

@@ -4,12 +4,12 @@ from typing import Literal
 
 import pytest
 
-from pfavatar import settings
+from pfavatar import workflow_config
 from pfavatar.config import from_dict, to_dict
 from pfavatar.names import check_subject_name
 from pfavatar.errors import ConfigError
 from pfavatar.sections import SECTIONS, section_class
-from pfavatar.settings import load_yaml
+from pfavatar.workflow_config import load_yaml
 from support import ROOT
 
 
@@ -52,7 +52,7 @@ def test_unsafe_subject_names(name):
 def test_config_yaml_documents_every_option_with_its_default():
     """Each stage section lists every field of its dataclass, at the dataclass default, with a comment."""
     config = load_yaml(ROOT / "config" / "config.yaml")
-    settings.validate(config)
+    workflow_config.validate(config)
     text = (ROOT / "config" / "config.yaml").read_text()
     for stage in SECTIONS:
         cls = section_class(stage)
@@ -77,26 +77,26 @@ def test_profile_and_subject_overrides_merge_in_order():
         "profiles": {"fast": {"pose": {"hands": False, "min_visibility": 0.4}}},
         "subjects": {"s": {"profile": "fast", "overrides": {"pose": {"min_visibility": 0.7}}}},
     }
-    cfg = settings.stage_config(config, "pose", "s")
+    cfg = workflow_config.stage_config(config, "pose", "s")
     assert cfg.hands is False and cfg.min_visibility == 0.7
     with pytest.raises(ConfigError, match="unknown profile"):
-        settings.subject_config({"subjects": {"s": {"profile": "nope"}}}, "s")
+        workflow_config.subject_config({"subjects": {"s": {"profile": "nope"}}}, "s")
     with pytest.raises(ConfigError, match="overrides.posee: unknown section"):
-        settings.subject_config({"subjects": {"s": {"overrides": {"posee": {}}}}}, "s")
+        workflow_config.subject_config({"subjects": {"s": {"overrides": {"posee": {}}}}}, "s")
 
 
 def test_bench_sets_are_checked():
     config = {"subjects": {"s": {}}, "bench": {"sets": {"b": ["s"]}}}
-    settings.validate(config)
-    assert settings.bench_config(config).sets == {"b": ("s",)}
+    workflow_config.validate(config)
+    assert workflow_config.bench_config(config).sets == {"b": ("s",)}
     for sets, message in (({"b": ["t"]}, r"bench.sets.b: 't' is not under subjects:"),
                           ({"b": []}, "bench.sets.b: lists no subject"),
                           ({"b": ["s", "s"]}, "bench.sets.b: lists a subject twice"),
                           ({"../b": ["s"]}, "set name '../b' is not a safe identifier")):
         with pytest.raises(ConfigError, match=message):
-            settings.validate({**config, "bench": {"sets": sets}})
+            workflow_config.validate({**config, "bench": {"sets": sets}})
     with pytest.raises(ConfigError, match="unknown config key bench.set"):
-        settings.validate({**config, "bench": {"set": {}}})
+        workflow_config.validate({**config, "bench": {"set": {}}})
 
 
 def test_config_changes_name_each_changed_key():
@@ -124,7 +124,7 @@ def test_conda_env_pins_match_the_setup():
 
 
 def test_album_path_substitutes_results_and_defaults_to_the_data_folder(tmp_path):
-    from pfavatar.settings import album_path
+    from pfavatar.workflow_config import album_path
 
     root = tmp_path / "repo"
     cfg = {"paths": {"results": "out/res", "data": "photos"},
@@ -139,10 +139,10 @@ def test_album_path_substitutes_results_and_defaults_to_the_data_folder(tmp_path
 def test_height_lands_in_bodyfit_and_reenact_fits_over_bodyfit():
     config = {"bodyfit": {"pose_iters": 40}, "reenact": {"fit": {"fit_shape": False}},
               "subjects": {"s": {"height_m": 1.71}}, "variants": {"v": {"bodyfit": {"given": "stature"}}}}
-    assert settings.stage_config(config, "bodyfit", "s").height_m == 1.71
-    assert settings.stage_config(config, "bodyfit").height_m == 0.0
-    fit = settings.stage_config(config, "reenact", "s").fit
+    assert workflow_config.stage_config(config, "bodyfit", "s").height_m == 1.71
+    assert workflow_config.stage_config(config, "bodyfit").height_m == 0.0
+    fit = workflow_config.stage_config(config, "reenact", "s").fit
     assert (fit.pose_iters, fit.fit_shape, fit.height_m) == (40, False, 1.71)  # bodyfit's keys, reenact's on top
-    assert settings.stage_config(config, "bodyfit", "s", "v").given == "stature"
+    assert workflow_config.stage_config(config, "bodyfit", "s", "v").given == "stature"
     with pytest.raises(ConfigError, match="a variant may change only bodyfit, "):
-        settings.variant_overlay({"variants": {"v": {"reenact": {}}}}, "v")
+        workflow_config.variant_overlay({"variants": {"v": {"reenact": {}}}}, "v")

@@ -6,12 +6,12 @@ import pytest
 from snakemake.exceptions import WorkflowError
 from snakemake.utils import validate
 
-from pfavatar import schema, settings
-from pfavatar.settings import load_yaml
+from pfavatar import config_schema, workflow_config
+from pfavatar.workflow_config import load_yaml
 from pfavatar.errors import ConfigError
 from support import ROOT
 
-SCHEMA = ROOT / schema.SCHEMA_PATH
+SCHEMA = ROOT / config_schema.SCHEMA_PATH
 
 
 @pytest.fixture(scope="module")
@@ -20,7 +20,7 @@ def config():
 
 
 def test_committed_schema_is_current():
-    assert SCHEMA.read_text() == schema.schema_text(), f"{SCHEMA} is stale: regenerate it with {schema.REGENERATE}"
+    assert SCHEMA.read_text() == config_schema.schema_text(), f"{SCHEMA} is stale: regenerate it with {config_schema.REGENERATE}"
 
 
 def test_snakemake_validate_accepts_the_config(config):
@@ -59,7 +59,7 @@ def test_snakemake_validate_rejects(config, edit):
 ])
 def test_from_dict_names_key_value_and_bound(stage, section, message):
     with pytest.raises(ConfigError, match=message):
-        settings.stage_config({stage: section}, stage)
+        workflow_config.stage_config({stage: section}, stage)
 
 
 def _numbers(node, path=""):
@@ -76,11 +76,11 @@ def _numbers(node, path=""):
 
 def test_every_numeric_option_is_bounded():
     bounded = {"minimum", "exclusiveMinimum", "maximum", "exclusiveMaximum"}
-    loose = [path for path, node in _numbers(schema.config_schema()) if not bounded & set(node)]
+    loose = [path for path, node in _numbers(config_schema.config_schema()) if not bounded & set(node)]
     assert not loose, f"numeric options without bounds (declare them on the field type): {loose}"
 
 
 def test_schema_describes_options_from_their_comments():
-    train = schema.config_schema()["$defs"]["TrainConfig"]["properties"]["steps"]
+    train = config_schema.config_schema()["$defs"]["TrainConfig"]["properties"]["steps"]
     assert train == {"description": "optimizer steps", "type": "integer", "minimum": 1, "default": 3000}
-    assert "default" not in schema.config_schema()["$defs"]["TrainConfigPartial"]["properties"]["steps"]
+    assert "default" not in config_schema.config_schema()["$defs"]["TrainConfigPartial"]["properties"]["steps"]

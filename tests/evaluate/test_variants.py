@@ -5,9 +5,9 @@ import re
 
 import pytest
 
-from pfavatar import settings
+from pfavatar import workflow_config
 from pfavatar import variants as plan
-from pfavatar.settings import load_yaml
+from pfavatar.workflow_config import load_yaml
 from pfavatar.errors import ConfigError
 from pfavatar.stages import STAGES, VARIANT_STAGES
 from support import ROOT, run_snakemake
@@ -18,13 +18,13 @@ TRACKS = ("blind", "height", "gt_body", "oracle")  # what the body fit is given
 
 
 def test_variant_overlays_apply_last_with_per_profile_settings():
-    assert settings.variant_names(CONFIG) == ALL + TRACKS
-    assert settings.table_variants(CONFIG) == ALL + ("blind", "height", "gt_body")  # the ablations, then bench.tracks
-    assert settings.stage_dict(CONFIG, "boothavatar", "demo", "single_resolution")["train"]["resolution"] == 64  # demo profile
+    assert workflow_config.variant_names(CONFIG) == ALL + TRACKS
+    assert workflow_config.table_variants(CONFIG) == ALL + ("blind", "height", "gt_body")  # the ablations, then bench.tracks
+    assert workflow_config.stage_dict(CONFIG, "boothavatar", "demo", "single_resolution")["train"]["resolution"] == 64  # demo profile
     bare = {**CONFIG, "subjects": {**CONFIG["subjects"], "plain": {"class_word": "man"}}}
-    assert settings.stage_dict(bare, "boothavatar", "plain", "single_resolution")["train"]["resolution"] == 512
-    assert settings.stage_config(CONFIG, "controlbooth", "demo", "dreambooth").pose_conditioning is False
-    assert settings.stage_config(CONFIG, "controlbooth", "demo").pose_conditioning is True
+    assert workflow_config.stage_dict(bare, "boothavatar", "plain", "single_resolution")["train"]["resolution"] == 512
+    assert workflow_config.stage_config(CONFIG, "controlbooth", "demo", "dreambooth").pose_conditioning is False
+    assert workflow_config.stage_config(CONFIG, "controlbooth", "demo").pose_conditioning is True
 
 
 @pytest.mark.parametrize("overlay, message", [
@@ -34,7 +34,7 @@ def test_variant_overlays_apply_last_with_per_profile_settings():
 ])
 def test_bad_variants_name_the_key(overlay, message):
     with pytest.raises(ConfigError, match=re.escape(message)):
-        settings.validate({**CONFIG, "variants": {"bad": overlay}, "bench": {**CONFIG["bench"], "variants": [], "tracks": []}})
+        workflow_config.validate({**CONFIG, "variants": {"bad": overlay}, "bench": {**CONFIG["bench"], "variants": [], "tracks": []}})
 
 
 def test_routes_share_what_a_variant_leaves_alone():

@@ -95,9 +95,9 @@ def test_load_field_names_the_bad_file(tmp_path):
 def test_config_yaml_documents_the_defaults():
     from pathlib import Path
 
-    from pfavatar.settings import load_yaml
+    from pfavatar.workflow_config import load_yaml
     from pfavatar.nerf.config import NerfConfig
-    from pfavatar.settings import stage_config
+    from pfavatar.workflow_config import stage_config
 
     config = load_yaml(Path(__file__).resolve().parents[2] / "config" / "config.yaml")
     assert stage_config(config, "nerf") == NerfConfig()

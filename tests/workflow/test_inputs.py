@@ -7,7 +7,7 @@ import pytest
 
 from pfavatar.errors import ConfigError, InputError
 from pfavatar.inputs import Inputs, video_args
-from pfavatar.settings import load_yaml
+from pfavatar.workflow_config import load_yaml
 from pfavatar.tracking import Tracker, only_edit
 from support import ROOT
 

@@ -3,7 +3,7 @@
 The dataclasses stay the one source of truth: types, Literal choices, bounds (annotated-types),
 defaults, and each field's inline `# comment` as its description. Profiles and subject
 overrides hold partial stage sections: the same keys and bounds, no defaults (a key left out
-there is inherited, not reset). `python -m pfavatar.schema` rewrites
+there is inherited, not reset). `python -m pfavatar.config_schema` rewrites
 workflow/schemas/config.schema.json; a test checks the committed file is current.
 """
 
@@ -28,10 +28,10 @@ from pfavatar.config import bounds, field_types, is_config_class, to_dict
 from pfavatar.io.atomic import write_text
 from pfavatar.names import SAFE_NAME
 from pfavatar.sections import SECTIONS, section_class
-from pfavatar.settings import VARIANT_SECTIONS, BenchConfig, PathsConfig, SubjectConfig
+from pfavatar.workflow_config import VARIANT_SECTIONS, BenchConfig, PathsConfig, SubjectConfig
 
 SCHEMA_PATH = "workflow/schemas/config.schema.json"
-REGENERATE = f"python -m pfavatar.schema  (writes {SCHEMA_PATH})"
+REGENERATE = f"python -m pfavatar.config_schema  (writes {SCHEMA_PATH})"
 _KEYWORDS = {at.Ge: ("minimum", "ge"), at.Gt: ("exclusiveMinimum", "gt"),
              at.Le: ("maximum", "le"), at.Lt: ("exclusiveMaximum", "lt")}
 
