@@ -124,7 +124,7 @@ class Inputs:
         if workflow_config.stage_config(self.config, "controlbooth", subject, variant).lambda_cppl <= 0:
             return []
         name = self.prior_set(subject, variant)
-        self.prior_sets.setdefault(name, (subject, variant))  # a subject named only on the command line
+        self.prior_sets.setdefault(name, (subject, variant))  # a set first met while the DAG is built
         return [f"priors/{name}"]
 
     def prior_subject(self, prior_set: str) -> tuple[str, str | None]:
