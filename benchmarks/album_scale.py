@@ -28,7 +28,7 @@ def one(n: int, steps: int, work: Path) -> dict:
     from pfavatar.avatar.album_term import AlbumTerm
     from pfavatar.avatar.trainer import BoothAvatar, BoothAvatarConfig
     from pfavatar.body.anny_model import AnnyModel
-    from pfavatar.body.fit import AlbumFit
+    from pfavatar.body.album_fit import AlbumFit
     from pfavatar.config import from_dict
     from pfavatar.nerf.config import NerfConfig
     from pfavatar.synth.generator import album_samples, generate, ground_truth_fit

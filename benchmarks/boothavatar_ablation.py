@@ -25,7 +25,7 @@ from pfavatar.avatar.album_term import AlbumTerm
 from pfavatar.avatar.render import gt_views_folder, load_gt, protocol_cameras
 from pfavatar.avatar.trainer import BoothAvatar, init_field, render_cameras
 from pfavatar.body.config import body_model
-from pfavatar.body.fit import AlbumFit
+from pfavatar.body.album_fit import AlbumFit
 from pfavatar.synth.generator import ground_truth_fit
 from pfavatar.config import deep_merge, from_dict
 from pfavatar.workflow_config import load_yaml

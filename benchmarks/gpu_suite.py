@@ -151,7 +151,7 @@ def synthetic_album(plan: Plan, work: Path):
     """(results root with samples.json, the album's true fit) of a small synthetic album: a
     BoothAvatar step costs the same for any album size."""
     from pfavatar.body.anny_model import AnnyModel
-    from pfavatar.body.fit import AlbumFit
+    from pfavatar.body.album_fit import AlbumFit
     from pfavatar.synth.generator import album_samples, generate, ground_truth_fit
 
     root = work / "results"

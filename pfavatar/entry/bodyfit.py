@@ -1,7 +1,7 @@
 """Rule `bodyfit`: the album body fit -> bodyfit/<subject>/.
 
 fit.json (the fitted body shape and, per photo, pose, camera, keypoint error, silhouette IoU,
-used or why not; `pfavatar.body.fit.AlbumFit.from_json` reads it back), coverage.json (which
+used or why not; `pfavatar.body.album_fit.AlbumFit.from_json` reads it back), coverage.json (which
 body regions and sides the used photos observed, which the avatar must invent), fit_accuracy.json
 (against a synthetic album's ground truth, when there is one), overlay.png (each photo with
 its mask outline in green and the fitted body's in red) and manifest.json. With
@@ -20,7 +20,9 @@ import numpy as np
 
 from pfavatar.body.config import BodyConfig, body_model
 from pfavatar.body.coverage import album_coverage, coverage_lines
-from pfavatar.body.fit import AlbumFit, FitConfig, PhotoInput, fit_album, silhouette
+from pfavatar.body.album_fit import AlbumFit, PhotoInput
+from pfavatar.body.fit import FitConfig, fit_album
+from pfavatar.body.fit_terms import silhouette
 from pfavatar.config import from_dict
 from pfavatar.entry import common
 from pfavatar.errors import ConfigError, InputError

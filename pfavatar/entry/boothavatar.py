@@ -17,7 +17,7 @@ from pfavatar.avatar.album_term import AlbumTerm
 from pfavatar.avatar.trainer import BoothAvatar, BoothAvatarConfig, load_guidance, render_cameras
 from pfavatar.body.camera import Camera
 from pfavatar.body.config import BodyConfig, body_model
-from pfavatar.body.fit import AlbumFit
+from pfavatar.body.album_fit import AlbumFit
 from pfavatar.config import config_hash, from_dict, to_dict
 from pfavatar.entry import common
 from pfavatar.io.atomic import atomic_dir, write_json

@@ -10,7 +10,9 @@ import torch
 from pfavatar.body.anny_model import AnnyModel
 from pfavatar.body.camera import Camera
 from pfavatar.body.facing import SurfaceColours, consensus_choice, mirrored
-from pfavatar.body.fit import FitConfig, PhotoInput, fit_album, silhouette
+from pfavatar.body.album_fit import PhotoInput
+from pfavatar.body.fit import FitConfig, fit_album
+from pfavatar.body.fit_terms import silhouette
 from pfavatar.body.raster import render_mesh
 from pfavatar.body.skeleton import project_keypoints
 from pfavatar.evaluate.fit_accuracy import photo_errors
