@@ -324,9 +324,7 @@ bodyfit:                    # the album body fit (rule bodyfit -> bodyfit/<subje
   fit_shape: true       # fit the shared body shape (false: keep body.shape over the typical adult of the class word)
   lr: 0.03              # Adam learning rate (cosine-decayed)
   shape_lr: 0.002       # Adam learning rate of the shape, in metres of mean vertex motion per step
-  pose_prior: 0.02      # weight of the pose prior towards the rest pose
-  rest_arm_drop_deg: 30.0  # the rest pose (where every photo's pose starts, and the prior's centre; what a photo cannot see stays there): the canonical A-pose with the arms lowered this much
-  rest_elbow_deg: 15.0  # and the elbows bent this much (a person standing for a photo)
+  pose_prior: 0.02      # weight of the pose prior towards the canonical pose
   joint_limit_weight: 10.0  # weight of a pose's excess over human anatomy: ball joints outside their ranges, elbows bent backward, knees forward or sideways (0 = no limits)
   joint_limit_margin_deg: 10.0  # how far past those ranges a joint goes for free (degrees)
   shape_prior: 0.02     # weight of the squared distance of the shape from its starting value

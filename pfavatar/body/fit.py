@@ -72,9 +72,7 @@ class FitConfig:
     fit_shape: bool = True  # fit the shared body shape (false: keep body.shape over the typical adult)
     lr: Positive = 0.03  # Adam learning rate (cosine-decayed)
     shape_lr: Positive = 0.002  # Adam learning rate of the shape, in metres of mean vertex motion per step
-    pose_prior: NonNegative = 0.02  # weight of the squared distance of the pose from the rest pose
-    rest_arm_drop_deg: Annotated[float, Interval(ge=0, le=60)] = 30.0  # the rest pose (where poses start, and the prior's centre): the canonical pose with the arms lowered this much
-    rest_elbow_deg: Annotated[float, Interval(ge=0, le=90)] = 15.0  # and the elbows bent this much
+    pose_prior: NonNegative = 0.02  # weight of the squared pose-parameter prior
     joint_limit_weight: NonNegative = 10.0  # weight of the squared excess (radians) of a joint over its anatomical range (0 = no limits)
     joint_limit_margin_deg: NonNegative = 10.0  # how far past the anatomical ranges a joint may go for free (degrees)
     shape_prior: NonNegative = 0.02  # weight of the squared distance of the shape from its configured value
@@ -190,15 +188,13 @@ def _hypotheses(rig: FitRig, photos: list[PhotoInput], cfg: FitConfig) -> _Batch
         trans0.append(w2c[:3, 3])
         size2d.append(max(float(pts2[:, 1].max() - pts2[:, 1].min()), ext2 * 0.5, 1.0))
     return _Batch(kp, conf, wh, f, torch.tensor(size2d, dtype=torch.float64), torch.tensor(np.stack(rot0)),
-                  torch.tensor(np.stack(trans0), requires_grad=True),
-                  rig.rest(cfg.rest_arm_drop_deg, cfg.rest_elbow_deg).repeat(N * H, 1).requires_grad_(True), _zeros(N * H, 3))
+                  torch.tensor(np.stack(trans0), requires_grad=True), _zeros(N * H, FitRig.num_params), _zeros(N * H, 3))
 
 
 def _pose_terms(rig: FitRig, params: torch.Tensor, cfg: FitConfig) -> torch.Tensor:
     """(B,) the pose's prior and joint-limit costs."""
     margin = math.radians(cfg.joint_limit_margin_deg)
-    rest = rig.rest(cfg.rest_arm_drop_deg, cfg.rest_elbow_deg)
-    return cfg.pose_prior * 1e-2 * (params - rest).square().sum(1) + cfg.joint_limit_weight * rig.limit_excess(params, margin)
+    return cfg.pose_prior * 1e-2 * params.square().sum(1) + cfg.joint_limit_weight * rig.limit_excess(params, margin)
 
 
 def _fit_keypoints(rig: FitRig, b: _Batch, cfg: FitConfig) -> torch.Tensor:

@@ -24,7 +24,7 @@ import torch
 
 from pfavatar.body import kinematics as kin
 from pfavatar.body.model import NUM_BODY_KP, Body, BodyModel, Pose
-from pfavatar.body.poses import BALL_LIMITS, mirrored_name, pose_from_angles
+from pfavatar.body.poses import BALL_LIMITS, mirrored_name
 from pfavatar.body.world import FRONT, LEFT
 
 # Joints whose rotations are fitted (semantic names, see pfavatar.body.model.SEMANTIC_JOINTS).
@@ -66,7 +66,6 @@ class FitRig:
 
     def __init__(self, model: BodyModel, body: Body, names: list[str], shape_step: float, vertex_idx: np.ndarray):
         self.body, self.names = body, names
-        self._rest: dict[tuple[float, float], torch.Tensor] = {}
         fit_idx = [body.joint_index(n) for n in FIT_JOINTS]
         keep = set(fit_idx)
         for j in list(keep):
@@ -128,17 +127,6 @@ class FitRig:
         if delta is None or self.jac[0] is None:
             return self.geo
         return [g + torch.einsum("p,pnc->nc", delta, j) for g, j in zip(self.geo, self.jac)]
-
-    def rest(self, arm_drop_deg: float, elbow_deg: float) -> torch.Tensor:
-        """(1, num_params) a person standing for a photo: the canonical pose with the arms lowered
-        and the elbows slightly bent (the A-pose is a modelling convention, not how people stand;
-        what a photo cannot see of a pose stays here)."""
-        key = (arm_drop_deg, elbow_deg)
-        if key not in self._rest:
-            pose = pose_from_angles(self.body, {"l_shoulder": (0.0, 0.0, -arm_drop_deg), "r_shoulder": (0.0, 0.0, arm_drop_deg),
-                                                "l_elbow": elbow_deg, "r_elbow": elbow_deg}, ground=False)
-            self._rest[key] = torch.stack([pose.rotvecs[self.body.joint_index(n)] for n in FIT_JOINTS]).double().reshape(1, -1)
-        return self._rest[key]
 
     def limit_excess(self, params: torch.Tensor, margin: float) -> torch.Tensor:
         """(B,) squared excess (radians^2, or sines for the bends) of each pose over human anatomy,
