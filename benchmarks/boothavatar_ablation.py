@@ -25,13 +25,14 @@ from pfavatar.avatar.album_term import AlbumTerm
 from pfavatar.avatar.render import gt_views_folder, load_gt, protocol_cameras
 from pfavatar.avatar.trainer import BoothAvatar, init_field, render_cameras
 from pfavatar.body.config import body_model
-from pfavatar.body.fit import AlbumFit
+from pfavatar.body.album_fit import AlbumFit
 from pfavatar.synth.generator import ground_truth_fit
-from pfavatar.config import deep_merge, from_dict, load_yaml
+from pfavatar.config import deep_merge, from_dict
+from pfavatar.workflow_config import load_yaml
 from pfavatar.io.images import write_png
 from pfavatar.evaluate.metrics import composite, evaluate_views
 from pfavatar.nerf.occupancy import OccupancyGrid
-from pfavatar import settings
+from pfavatar import workflow_config
 
 VARIANTS = {
     "full": {},
@@ -41,7 +42,7 @@ VARIANTS = {
     "vanilla_sds": {"sds": {"skeleton": False}},
     "fixed_resolution": {"train": {"resolution": 64}},
     "opacity": {"album": {"opacity_weight": 0.05}},
-    "oracle": {"album": {"fit": {"source": "ground_truth"}}},
+    "oracle": {},  # the full method on a synthetic album's true poses, cameras and shape (bodyfit.source: ground_truth)
 }
 
 
@@ -64,12 +65,12 @@ def main():
     config = load_yaml(args.config)
     if args.overrides:
         config = deep_merge(config, load_yaml(args.overrides))
-    results = Path(args.results or root / settings.PathsConfig(**(config.get("paths") or {})).results)
-    model = body_model(settings.stage_config(config, "body", args.subject))
+    results = Path(args.results or root / workflow_config.PathsConfig(**(config.get("paths") or {})).results)
+    model = body_model(workflow_config.stage_config(config, "body", args.subject))
     fitted = AlbumFit.from_json(json.loads((results / "bodyfit" / args.subject / "fit.json").read_text()), model)
-    nerf = settings.stage_config(config, "nerf", args.subject)
-    base = settings.stage_dict(config, "boothavatar", args.subject)
-    album_dir = Path(str(settings.subject_config(config, args.subject).album).replace("{results}", str(results)))
+    nerf = workflow_config.stage_config(config, "nerf", args.subject)
+    base = workflow_config.stage_dict(config, "boothavatar", args.subject)
+    album_dir = Path(str(workflow_config.subject_config(config, args.subject).album).replace("{results}", str(results)))
     gt_folder = gt_views_folder(album_dir if album_dir.is_absolute() else root / album_dir)
     if gt_folder is None:
         raise SystemExit(f"{album_dir}: no ../gt/views (not a synthetic album)")
@@ -80,7 +81,7 @@ def main():
     for name in args.variants:
         t0 = time.time()
         fit = fitted
-        if VARIANTS.get(name, {}).get("album", {}).get("fit", {}).get("source") == "ground_truth":
+        if name == "oracle":
             ids = [p.id for p in fitted.photos]
             fit = AlbumFit.from_json(ground_truth_fit(gt_folder.parents[1], ids), model)
         body = fit.body
@@ -98,10 +99,10 @@ def main():
             if cfg.weights.sds != 0.0:
                 from pfavatar.diffusion.guidance import GuidanceModel
 
-                backend = settings.stage_config(config, "diffusion", args.subject)
-                if backend.tiny_cache and not Path(backend.tiny_cache).is_absolute():
-                    backend = from_dict(type(backend), {**settings.stage_dict(config, "diffusion", args.subject),
-                                                        "tiny_cache": str(results / backend.tiny_cache)}, "diffusion")
+                backend = workflow_config.stage_config(config, "diffusion", args.subject)
+                if backend.builtin_cache and not Path(backend.builtin_cache).is_absolute():
+                    backend = from_dict(type(backend), {**workflow_config.stage_dict(config, "diffusion", args.subject),
+                                                        "builtin_cache": str(results / backend.builtin_cache)}, "diffusion")
                 guidance = GuidanceModel.load(backend, results / "controlbooth" / args.subject if cfg.personalized else None,
                                               pose_conditioning=cfg.sds.skeleton, root=root)
             tr = BoothAvatar(cfg, nerf, body, guidance=guidance, album=album, class_word=meta["class_word"], token=meta["token"])

@@ -43,7 +43,7 @@ from pfavatar.diffusion.priors import PriorsConfig, generate_priors
 from pfavatar.nerf.config import FieldConfig, HashGridConfig, NerfConfig, OccupancyConfig, RenderConfig
 from pfavatar.nerf.occupancy import OccupancyGrid
 from pfavatar.synth.config import SynthConfig
-from pfavatar.testing.bench import fake_tuples, sync
+from pfavatar.testing.timing import fake_tuples, sync
 from pfavatar.nerf.render import render
 
 TARGETS = {"controlbooth_s": 90.0, "controlbooth_gb": 16.0, "priors_s": 60.0, "boothavatar_s": 15 * 60.0}
@@ -151,7 +151,7 @@ def synthetic_album(plan: Plan, work: Path):
     """(results root with samples.json, the album's true fit) of a small synthetic album: a
     BoothAvatar step costs the same for any album size."""
     from pfavatar.body.anny_model import AnnyModel
-    from pfavatar.body.fit import AlbumFit
+    from pfavatar.body.album_fit import AlbumFit
     from pfavatar.synth.generator import album_samples, generate, ground_truth_fit
 
     root = work / "results"
@@ -266,7 +266,7 @@ def main(argv=None) -> list[dict]:
     p.add_argument("--json", default="", help="also write the rows here")
     args = p.parse_args(argv)
     plan = SMOKE if args.smoke else REAL
-    backend = DiffusionConfig(base_model=plan.backend, controlnet=plan.backend, device=args.device, tiny_cache=args.cache)
+    backend = DiffusionConfig(base_model=plan.backend, controlnet=plan.backend, device=args.device, builtin_cache=args.cache)
     device = device_of(backend)
     from pfavatar.body.config import build_body
 

@@ -3,7 +3,7 @@
 Each stage declares a dataclass (its schema); `from_dict` checks every key and type, rejects
 unknown keys, and fills defaults. Nested (and generic) dataclasses, tuples, lists, dicts,
 Optional and Literal are supported. Bounds are declared on the type with annotated-types,
-`Annotated[int, Ge(1)]`, and read both here and by the JSON schema (pfavatar.schema).
+`Annotated[int, Ge(1)]`, and read both here and by the JSON schema (pfavatar.config_schema).
 """
 
 from __future__ import annotations
@@ -11,14 +11,11 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
-import re
 import types
 import typing
-from pathlib import Path
 from typing import Annotated, Any, Literal, TypeVar, get_args, get_origin
 
 import annotated_types as at
-import yaml
 
 from pfavatar.errors import ConfigError
 
@@ -32,17 +29,6 @@ Count = Annotated[int, at.Ge(1)]  # steps, sizes, batch sizes
 NonNegativeInt = Annotated[int, at.Ge(0)]  # seeds, "every N steps (0 = never)"
 Elevation = Annotated[float, at.Interval(ge=-90, le=90)]  # degrees above the horizon
 FieldOfView = Annotated[float, at.Interval(gt=0, lt=180)]  # degrees
-SAFE_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_-]{0,63}$")
-
-
-def check_subject_name(name: str) -> str:
-    """Subject names become folder names and tokens: refuse anything not a safe identifier."""
-    if not isinstance(name, str) or not SAFE_NAME.match(name):
-        raise ConfigError(
-            f"subject name {name!r} is not a safe identifier "
-            "(letters, digits, '_' or '-', starting with a letter, at most 64 characters)"
-        )
-    return name
 
 
 def bounds(metadata: tuple) -> list[at.BaseMetadata]:
@@ -92,6 +78,8 @@ def is_config_class(tp: Any) -> bool:
 
 
 def _convert(tp: Any, value: Any, key: str) -> Any:
+    """`value` checked against type `tp` (and converted: lists to tuples, ints to floats), or a
+    ConfigError naming `key`."""
     origin = get_origin(tp)
     if tp is Any:
         return value
@@ -103,20 +91,7 @@ def _convert(tp: Any, value: Any, key: str) -> Any:
         _check_bounds(value, tuple(metadata), key)
         return value
     if origin is typing.Union or origin is types.UnionType:
-        args = get_args(tp)
-        if value is None and type(None) in args:
-            return None
-        errors = []
-        for arg in args:
-            if arg is type(None):
-                continue
-            try:
-                return _convert(arg, value, key)
-            except ConfigError as exc:
-                # a mapping's real mistake is inside it: report the structured member's error
-                structured = is_config_class(arg) or get_origin(arg) is dict
-                errors.insert(0, str(exc)) if structured and isinstance(value, dict) else errors.append(str(exc))
-        raise ConfigError(errors[0] if errors else f"{key}: invalid value {value!r}")
+        return _convert_union(tp, value, key)
     if origin is Literal:
         if value not in get_args(tp):
             raise ConfigError(f"{key}: {value!r} is not one of {list(get_args(tp))}")
@@ -128,39 +103,59 @@ def _convert(tp: Any, value: Any, key: str) -> Any:
             raise ConfigError(f"{key}: expected a mapping, got {value!r}")
         return from_dict(tp, value, prefix=key)
     if origin in (tuple, list):
-        if not isinstance(value, (list, tuple)):
-            raise ConfigError(f"{key}: expected a list, got {value!r}")
-        args = get_args(tp)
-        if origin is tuple and args and args[-1] is not Ellipsis:
-            if len(args) != len(value):
-                raise ConfigError(f"{key}: expected {len(args)} items, got {value!r}")
-            items = [_convert(a, v, f"{key}[{i}]") for i, (a, v) in enumerate(zip(args, value))]
-        else:
-            item_tp = args[0] if args else Any
-            items = [_convert(item_tp, v, f"{key}[{i}]") for i, v in enumerate(value)]
-        return tuple(items) if origin is tuple else items
+        return _convert_sequence(tp, value, key)
     if origin is dict:
         if not isinstance(value, dict):
             raise ConfigError(f"{key}: expected a mapping, got {value!r}")
         ktp, vtp = get_args(tp) or (Any, Any)
         return {_convert(ktp, k, key): _convert(vtp, v, f"{key}.{k}") for k, v in value.items()}
-    if tp is bool:
-        if not isinstance(value, bool):
-            raise ConfigError(f"{key}: expected true/false, got {value!r}")
-        return value
-    if tp is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(f"{key}: expected an integer, got {value!r}")
-        return value
-    if tp is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(f"{key}: expected a number, got {value!r}")
-        return float(value)
-    if tp is str:
-        if not isinstance(value, str):
-            raise ConfigError(f"{key}: expected a string, got {value!r}")
-        return value
-    raise TypeError(f"unsupported config type {tp!r} for {key}")
+    return _convert_scalar(tp, value, key)
+
+
+def _convert_union(tp: Any, value: Any, key: str) -> Any:
+    """The first member of the union `value` converts to; else the most telling member's error."""
+    args = get_args(tp)
+    if value is None and type(None) in args:
+        return None
+    errors = []
+    for arg in args:
+        if arg is type(None):
+            continue
+        try:
+            return _convert(arg, value, key)
+        except ConfigError as exc:
+            # a mapping's real mistake is inside it: report the structured member's error
+            structured = is_config_class(arg) or get_origin(arg) is dict
+            errors.insert(0, str(exc)) if structured and isinstance(value, dict) else errors.append(str(exc))
+    raise ConfigError(errors[0] if errors else f"{key}: invalid value {value!r}")
+
+
+def _convert_sequence(tp: Any, value: Any, key: str) -> tuple | list:
+    """A list or tuple (fixed-length `tuple[a, b]` or variadic `tuple[a, ...]` / `list[a]`)."""
+    if not isinstance(value, (list, tuple)):
+        raise ConfigError(f"{key}: expected a list, got {value!r}")
+    args = get_args(tp)
+    if get_origin(tp) is tuple and args and args[-1] is not Ellipsis:
+        if len(args) != len(value):
+            raise ConfigError(f"{key}: expected {len(args)} items, got {value!r}")
+        items = [_convert(a, v, f"{key}[{i}]") for i, (a, v) in enumerate(zip(args, value))]
+    else:
+        item_tp = args[0] if args else Any
+        items = [_convert(item_tp, v, f"{key}[{i}]") for i, v in enumerate(value)]
+    return tuple(items) if get_origin(tp) is tuple else items
+
+
+_SCALARS = {bool: (bool, "true/false"), int: (int, "an integer"), float: ((int, float), "a number"), str: (str, "a string")}
+
+
+def _convert_scalar(tp: Any, value: Any, key: str) -> Any:
+    """bool, int, float (an int is accepted and converted) or str; a bool is never a number."""
+    if tp not in _SCALARS:
+        raise TypeError(f"unsupported config type {tp!r} for {key}")
+    kinds, words = _SCALARS[tp]
+    if not isinstance(value, kinds) or (tp is not bool and isinstance(value, bool)):
+        raise ConfigError(f"{key}: expected {words}, got {value!r}")
+    return float(value) if tp is float else value
 
 
 def from_dict(cls: type[T], data: dict | None, prefix: str = "") -> T:
@@ -213,19 +208,3 @@ def deep_merge(base: dict, override: dict | None) -> dict:
         else:
             out[k] = v
     return out
-
-
-def load_yaml(path: str | Path) -> dict:
-    path = Path(path)
-    try:
-        with open(path) as fh:
-            data = yaml.safe_load(fh)
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: config file not found") from None
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML ({exc})") from None
-    if data is None:
-        return {}
-    if not isinstance(data, dict):
-        raise ConfigError(f"{path}: top level must be a mapping")
-    return data

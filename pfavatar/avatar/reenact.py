@@ -25,7 +25,8 @@ from pfavatar.avatar.animation import Avatar, render_posed
 from pfavatar.avatar.posed import PosedRenderConfig
 from pfavatar.body import kinematics as kin
 from pfavatar.body.camera import Camera
-from pfavatar.body.fit import FitConfig, PhotoInput, fit_album
+from pfavatar.body.album_fit import PhotoInput
+from pfavatar.body.fit import FitConfig, fit_album
 from pfavatar.body.model import Body, Pose
 from pfavatar.config import Count, Fraction, NonNegative, Positive
 from pfavatar.errors import InputError

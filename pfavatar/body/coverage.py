@@ -14,7 +14,7 @@ import cv2
 import numpy as np
 import torch
 
-from pfavatar.body.fit import AlbumFit
+from pfavatar.body.album_fit import AlbumFit
 from pfavatar.body.model import PARTS, Body
 from pfavatar.body.raster import rasterize
 

@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Annotated, Literal
 
 import cv2
@@ -38,13 +38,13 @@ import torch
 from annotated_types import Ge, Interval
 
 from pfavatar.body import kinematics as kin
-from pfavatar.body.camera import Camera, look_at, orbit_eye
+from pfavatar.body.album_fit import AlbumFit, PhotoFit, PhotoInput
+from pfavatar.body.camera import look_at, orbit_eye
 from pfavatar.body.facing import mirrored
 from pfavatar.body.fit_facing import choose_facing, colour_disagreement
 from pfavatar.body.fit_rig import FitRig
-from pfavatar.body.fit_terms import Silhouettes, keypoint_loss, mask_size, photo_camera, project
-from pfavatar.body.model import Body, BodyModel, CanonicalPose, Pose
-from pfavatar.body.raster import rasterize
+from pfavatar.body.fit_terms import Silhouettes, iou, keypoint_loss, mask_size, photo_camera, project, silhouette
+from pfavatar.body.model import Body, BodyModel, CanonicalPose
 from pfavatar.body.stature import hold_stature, stature_record
 from pfavatar.config import Count, Fraction, NonNegative, NonNegativeInt, Positive
 
@@ -88,92 +88,6 @@ class FitConfig:
     min_silhouette_iou: Fraction = 0.6  # photos whose fitted body overlaps the mask less than this are dropped
     shape_step: Positive = 0.05  # finite-difference step of the shape linearisation
     seed: NonNegativeInt = 0  # seed of the vertex and contour subsets of the silhouette term
-
-
-@dataclass
-class PhotoInput:
-    """What the fit sees of one photo: keypoints (18, 3) x, y, confidence in pixels of (width, height)."""
-
-    id: str
-    keypoints: np.ndarray
-    width: int
-    height: int
-    mask: np.ndarray | None = None  # person mask (any size, same aspect), > 0.5 = person
-    image: np.ndarray | None = None  # the photo, RGB in [0, 1] (any size, same aspect): decides the facing by colour
-    focal_px: float | None = None  # focal length in pixels at (width, height), e.g. from EXIF
-
-
-@dataclass
-class PhotoFit:
-    id: str
-    pose: Pose | None  # body pose (rotations relative to the canonical pose); None when not fitted
-    camera: Camera | None  # at the photo's (width, height)
-    keypoint_error: float = float("nan")  # mean keypoint error / person height in the image
-    keypoint_error_px: float = float("nan")
-    keypoints_used: int = 0
-    silhouette_iou: float = float("nan")  # fitted body vs person mask
-    facing: dict = field(default_factory=dict)  # the chosen facing hypothesis, and how far its colours are from the other photos'
-    used: bool = False
-    reason: str = ""
-
-    def to_json(self, body: Body) -> dict:
-        row = {"id": self.id, "fitted": self.pose is not None, "used": self.used, "keypoints": self.keypoints_used}
-        if self.pose is not None:
-            row.update(camera=self.camera.to_json(), width=self.camera.width, height=self.camera.height,
-                       pose=self.pose.to_json(body.joint_names), keypoint_error=round(self.keypoint_error, 5),
-                       keypoint_error_px=round(self.keypoint_error_px, 3), silhouette_iou=round(self.silhouette_iou, 4),
-                       facing=self.facing)
-        if self.reason:
-            row["reason"] = self.reason
-        return row
-
-
-@dataclass
-class AlbumFit:
-    body: Body  # the fitted canonical body (shared shape)
-    photos: list[PhotoFit]
-    source: str = "fitted"
-    stature: dict = field(default_factory=dict)  # {"value_m", "given_m", "source": given | fitted | ground_truth}
-
-    def to_json(self) -> dict:
-        return {"source": self.source, "body": self.body.to_json(), "stature": self.stature,
-                "photos": [p.to_json(self.body) for p in self.photos]}
-
-    def by_id(self) -> dict[str, PhotoFit]:
-        return {p.id: p for p in self.photos}
-
-    @classmethod
-    def from_json(cls, d: dict, model: BodyModel) -> "AlbumFit":
-        """Read back `to_json` (or a synthetic album's ground-truth record) with the body model it names."""
-        b = d["body"]
-        if b["model"] != model.name:
-            raise ValueError(f"the fit is of body model {b['model']!r}, the config asks for {model.name!r}")
-        body = model.build(b["shape"], CanonicalPose(**b["canonical"]))
-        photos = []
-        for r in d["photos"]:
-            fitted = r.get("fitted", True)
-            photos.append(PhotoFit(
-                r["id"], Pose.from_json(r["pose"], body.joint_names) if fitted else None,
-                Camera.from_json(r["camera"]) if fitted else None,
-                keypoint_error=_num(r.get("keypoint_error")), keypoint_error_px=_num(r.get("keypoint_error_px")),
-                keypoints_used=int(r.get("keypoints", 0)), silhouette_iou=_num(r.get("silhouette_iou")),
-                used=bool(r.get("used", fitted)), reason=r.get("reason", ""), facing=r.get("facing") or {}))
-        return cls(body, photos, d.get("source", "fitted"), d.get("stature") or {})
-
-
-def _num(v) -> float:
-    return float("nan") if v is None else float(v)
-
-
-def silhouette(body: Body, pose: Pose, camera: Camera) -> np.ndarray:
-    """(H, W) bool silhouette of the posed body mesh seen by `camera`."""
-    with torch.no_grad():
-        return rasterize(camera, body.pose(pose).vertices, body.faces).mask.numpy()
-
-
-def iou(a: np.ndarray, b: np.ndarray) -> float:
-    union = np.logical_or(a, b).sum()
-    return float(np.logical_and(a, b).sum() / union) if union else 0.0
 
 
 @dataclass

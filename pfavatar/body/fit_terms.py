@@ -16,6 +16,8 @@ import torch
 
 from pfavatar.body.camera import Camera
 from pfavatar.body.fit_rig import gm
+from pfavatar.body.model import Body, Pose
+from pfavatar.body.raster import rasterize
 
 
 def project(pts: torch.Tensor, R: torch.Tensor, t: torch.Tensor, f: torch.Tensor, wh: torch.Tensor) -> torch.Tensor:
@@ -29,6 +31,17 @@ def keypoint_loss(pix: torch.Tensor, target: torch.Tensor, conf: torch.Tensor, s
     """(B,) confidence-weighted robust keypoint error, in units of each photo's person size."""
     r2 = ((pix - target[..., :2]).norm(dim=-1) / size2d[:, None]).square()
     return (conf * gm(r2, scale)).sum(1) / conf.sum(1).clamp(min=1e-6)
+
+
+def silhouette(body: Body, pose: Pose, camera: Camera) -> np.ndarray:
+    """(H, W) bool silhouette of the posed body mesh seen by `camera`."""
+    with torch.no_grad():
+        return rasterize(camera, body.pose(pose).vertices, body.faces).mask.numpy()
+
+
+def iou(a: np.ndarray, b: np.ndarray) -> float:
+    union = np.logical_or(a, b).sum()
+    return float(np.logical_and(a, b).sum() / union) if union else 0.0
 
 
 def photo_camera(R: torch.Tensor, t: torch.Tensor, f: float, width: int, height: int) -> Camera:

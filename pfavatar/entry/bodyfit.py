@@ -1,7 +1,7 @@
 """Rule `bodyfit`: the album body fit -> bodyfit/<subject>/.
 
 fit.json (the fitted body shape and, per photo, pose, camera, keypoint error, silhouette IoU,
-used or why not; `pfavatar.body.fit.AlbumFit.from_json` reads it back), coverage.json (which
+used or why not; `pfavatar.body.album_fit.AlbumFit.from_json` reads it back), coverage.json (which
 body regions and sides the used photos observed, which the avatar must invent), fit_accuracy.json
 (against a synthetic album's ground truth, when there is one), overlay.png (each photo with
 its mask outline in green and the fitted body's in red) and manifest.json. With
@@ -20,7 +20,9 @@ import numpy as np
 
 from pfavatar.body.config import BodyConfig, body_model
 from pfavatar.body.coverage import album_coverage, coverage_lines
-from pfavatar.body.fit import AlbumFit, FitConfig, PhotoInput, fit_album, silhouette
+from pfavatar.body.album_fit import AlbumFit, PhotoInput
+from pfavatar.body.fit import FitConfig, fit_album
+from pfavatar.body.fit_terms import silhouette
 from pfavatar.config import from_dict
 from pfavatar.entry import common
 from pfavatar.errors import ConfigError, InputError
@@ -121,7 +123,7 @@ def main(argv=None):
     p.add_argument("--out", required=True)
     args = p.parse_args(argv)
     common.start(args)
-    cfg = common.parse_params(FitConfig, args.params, "boothavatar.album.fit")
+    cfg = common.parse_params(FitConfig, args.params, "bodyfit")
     body_cfg = from_dict(BodyConfig, json.loads(args.body), prefix="body")
     started = time.time()
     data_root = Path(args.data_root)
@@ -131,7 +133,7 @@ def main(argv=None):
     gt_root = synthetic_root(Path(args.album))
     for key, wanted in (("source", cfg.source != "fitted"), ("given", cfg.given != "nothing")):
         if wanted and gt_root is None:
-            raise ConfigError(f"boothavatar.album.fit.{key}: {getattr(cfg, key)} needs a synthetic album with ground truth; "
+            raise ConfigError(f"bodyfit.{key}: {getattr(cfg, key)} needs a synthetic album with ground truth; "
                               f"{args.album} has none")
     if cfg.source == "ground_truth":
         from pfavatar.synth.generator import ground_truth_fit

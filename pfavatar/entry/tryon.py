@@ -2,7 +2,7 @@
 
 Continues distilling boothavatar/<subject>'s NeRF with the edit's prompt inside the edit's outfit
 region (`pfavatar.avatar.tryon`). Writes what avatar/<subject> holds (avatar.safetensors + .json,
-views/rgb_*.png + mask_*.png + cameras.json, turntable.mp4, avatar.glb, history.json,
+views/rgb_*.png + mask_*.png + cameras.json, turntable.mp4, avatar.glb, loss_log.json + .csv,
 loss_curves.png, summary.png) plus views/region_*.png (the region's projection) and tryon.json
 (mean absolute change of the views inside and outside the region, against the original avatar's
 renders from the same cameras), manifest.json. Resumable state lives in --work.
@@ -16,9 +16,10 @@ from pathlib import Path
 import numpy as np
 
 from pfavatar.avatar.render import (
-    RenderOutputsConfig, gt_views_folder, load_avatar, page, protocol_cameras, write_avatar_files,
+    RenderOutputsConfig, gt_views_folder, page, protocol_cameras, write_avatar_files,
 )
-from pfavatar.avatar.trainer import BoothAvatarConfig, load_guidance, loss_curves_png, render_cameras
+from pfavatar.avatar.saved import load_avatar
+from pfavatar.avatar.trainer import BoothAvatarConfig, load_guidance, render_cameras
 from pfavatar.avatar.tryon import TryOn, TryOnConfig, edit_run_config, region_change, region_projection
 from pfavatar.body.config import BodyConfig
 from pfavatar.config import config_hash, from_dict, to_dict
@@ -26,11 +27,12 @@ from pfavatar.entry import common
 from pfavatar.errors import ConfigError
 from pfavatar.io.atomic import atomic_dir, write_json
 from pfavatar.io.images import read_image, write_png
+from pfavatar.io.loss_log import write_loss_log
 from pfavatar.nerf.checkpoint import save_field
 from pfavatar.nerf.config import NerfConfig
 
 
-def main(argv=None):
+def parse_args(argv=None):
     p = common.parser(__doc__, threads=0)
     p.add_argument("--edit", required=True, help="the edit's name under tryon.edits")
     p.add_argument("--boothavatar", required=True, help="resolved `boothavatar` config as JSON (SDS, cameras, L_geo)")
@@ -44,7 +46,26 @@ def main(argv=None):
     p.add_argument("--album", required=True, help="the album folder (a synthetic album's GT cameras give the views)")
     p.add_argument("--work", required=True, help="resumable state folder, kept across runs")
     p.add_argument("--out", required=True)
-    args = p.parse_args(argv)
+    return p.parse_args(argv)
+
+
+def write_region_outputs(tmp: Path, trainer: TryOn, original: list[dict], views: list[dict], cams, args, edit) -> dict:
+    """views/region_*.png (where the region projects, before or after) and tryon.json; returns the
+    views' change inside and outside the region."""
+    masks = [region_projection(o, c, trainer.region) | region_projection(e, c, trainer.region)
+             for o, e, c in zip(original, views, cams)]
+    for yaw, m in zip((0, 90, 180, 270), masks):
+        write_png(tmp / "views" / f"region_{yaw:03d}.png", m.astype(np.float32))
+    change = region_change([v["composite"] for v in original], [v["composite"] for v in views], masks)
+    common.log.info("change of the views: %.4f inside the region, %.4f outside", change["inside_mean_abs"],
+                    change["outside_mean_abs"])
+    write_json(tmp / "tryon.json", {"edit": args.edit, "prompt": edit.prompt, "region": edit.region,
+                                    "sds_prompt": trainer.prompt_for("front", "body"), "change": change})
+    return {"change": change, "masks": masks}
+
+
+def main(argv=None):
+    args = parse_args(argv)
     common.start(args)
     started = time.time()
     cfg = common.parse_params(TryOnConfig, args.params, "tryon")
@@ -57,7 +78,8 @@ def main(argv=None):
     body_cfg = from_dict(BodyConfig, json.loads(args.body), prefix="body")
     src = Path(args.avatar)
     device = common.backend_device(args.backend)
-    field, occupancy, body = load_avatar(src, body_cfg, device)
+    avatar = load_avatar(src, body_cfg, device)
+    field, occupancy, body = avatar.field, avatar.occupancy, avatar.body
     meta = json.loads((Path(args.prep) / "samples.json").read_text())
     guidance = load_guidance(edit_run_config(booth, cfg, edit), json.loads(args.backend), args.controlbooth)
     trainer = TryOn(cfg, edit, booth, nerf_cfg, body, start=(field, occupancy), guidance=guidance,
@@ -78,18 +100,9 @@ def main(argv=None):
                           "steps": trainer.step, "body": body.to_json()})
         views = write_avatar_files(tmp, trainer.field, trainer.occupancy, cams, render_cfg, nerf_cfg, body,
                                    f"{meta['subject']} ({args.edit})")
-        after = [v["composite"] for v in views]
-        masks = [region_projection(o, c, trainer.region) | region_projection(e, c, trainer.region)
-                 for o, e, c in zip(original, views, cams)]
-        for yaw, m in zip((0, 90, 180, 270), masks):
-            write_png(tmp / "views" / f"region_{yaw:03d}.png", m.astype(np.float32))
-        change = region_change(before, after, masks)
-        common.log.info("change of the views: %.4f inside the region, %.4f outside", change["inside_mean_abs"],
-                        change["outside_mean_abs"])
-        write_json(tmp / "tryon.json", {"edit": args.edit, "prompt": edit.prompt, "region": edit.region,
-                                        "sds_prompt": trainer.prompt_for("front", "body"), "change": change})
-        write_json(tmp / "history.json", history)
-        loss_curves_png(history, tmp / "loss_curves.png")
+        region = write_region_outputs(tmp, trainer, original, views, cams, args, edit)
+        change, masks, after = region["change"], region["masks"], [v["composite"] for v in views]
+        write_loss_log(history, tmp, "tryon")
         page(tmp / "summary.png", [
             ("original avatar: views 0/90/180/270", before, 300),
             (f"try-on {args.edit}: {edit.prompt} ({edit.region})", after, 300),

@@ -18,8 +18,8 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from pfavatar.evaluate.bench import stage_seconds
-from pfavatar.variants import STAGES
+from pfavatar.evaluate.bench_table import stage_seconds
+from pfavatar.stages import VARIANT_STAGES
 
 NA = "n/a"
 IDENTITY = tuple((m, p) for m in ("clip_i", "dino", "clip_t") for p in ("body", "head"))
@@ -86,7 +86,7 @@ PAPER = {
 ABLATIONS = (("full", "Full"), ("no_head_data", "w/o Head Part Data"), ("dreambooth", "w/o ControlBooth (DreamBooth)"),
              ("vanilla_sds", "w/o 3D-SDS (vanilla SDS)"), ("no_geo", "w/o L_geo"),
              ("single_resolution", "w/o Multi-sampling (one resolution)"), ("no_album", "w/o album term (ours only)"))
-TIMED = tuple(STAGES)  # the variant-routable stages, in workflow order
+TIMED = VARIANT_STAGES  # the stages a variant runs again, in workflow order
 
 
 def _load(path: Path) -> dict | None:
@@ -170,8 +170,8 @@ def _avatar_image(r, v, s):
 
 
 def _body_init_image(r, v, s):
-    """The body-only baseline: the render rule's score of the untrained field."""
-    path = r.record(v, s)["routes"].get("render")
+    """The body-only baseline: the avatar rule's score of the untrained field."""
+    path = r.record(v, s)["routes"].get("avatar")
     return image_figures((_load(r.results / path / "evaluation.json") or {}).get("body_init") if path else None)
 
 
@@ -220,6 +220,11 @@ def build_tables(res: SetResults, set_name: str, backend: str, unavailable: dict
                [row for t in res.tracks for row in ((f"{t}: avatar", res.mean(t, _avatar_image)),
                                                      (f"{t}: untextured body", res.mean(t, _body_init_image)))],
                PAPER["table3"])
+    return [t1, t2, t3, t4, t5, timing_table(res, runs, where)]
+
+
+def timing_table(res: SetResults, runs: tuple[int, int], where: str) -> Table:
+    """Wall time per stage and variant; a stage a variant shares with the default run is marked so."""
     timing = Table("timing", "Wall time per stage and variant (s)",
                    f"Mean over the subjects of the rules' benchmark files. (default run) = the default run's output, computed "
                    f"once and shared by every variant that leaves the stage and its upstream stages alone; 'added' sums the "
@@ -240,7 +245,7 @@ def build_tables(res: SetResults, set_name: str, backend: str, unavailable: dict
                 added = None if values[stage] is None else added + values[stage]
         values["added"] = added
         timing.rows.append((v, values))
-    return [t1, t2, t3, t4, t5, timing]
+    return timing
 
 
 def _best(table: Table) -> dict[str, set[str]]:

@@ -40,7 +40,7 @@ def album(tmp_path_factory):
     import json
 
     from pfavatar.body.anny_model import AnnyModel
-    from pfavatar.body.fit import AlbumFit
+    from pfavatar.body.album_fit import AlbumFit
     from pfavatar.synth.generator import album_samples, generate, ground_truth_fit
     from pfavatar.synth.config import SynthConfig
 

@@ -60,7 +60,7 @@ def test_holdout_keeps_the_only_view_of_a_side(album):
 
     from pfavatar.body.camera import Camera
     from pfavatar.body.coverage import redundant_photos
-    from pfavatar.body.fit import AlbumFit
+    from pfavatar.body.album_fit import AlbumFit
 
     _, _, fit = album
     photo = fit.photos[0]

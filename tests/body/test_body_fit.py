@@ -7,7 +7,9 @@ import pytest
 
 from pfavatar.body.anny_model import AnnyModel
 from pfavatar.body.camera import Camera
-from pfavatar.body.fit import FitConfig, PhotoInput, fit_album, silhouette
+from pfavatar.body.album_fit import PhotoInput
+from pfavatar.body.fit import FitConfig, fit_album
+from pfavatar.body.fit_terms import silhouette
 from pfavatar.body.skeleton import project_keypoints
 from pfavatar.evaluate.fit_accuracy import photo_errors, shape_vertex_error_mm
 
@@ -49,7 +51,7 @@ def test_fit_recovers_pose_camera_and_silhouette(scene):
 
 
 def test_fit_json_round_trip(scene, tmp_path):
-    from pfavatar.body.fit import AlbumFit
+    from pfavatar.body.album_fit import AlbumFit
 
     model, true, _, _, photos = scene
     fit = fit_album(model, {}, true.canonical_pose, photos[:1],
@@ -66,7 +68,7 @@ def test_coverage_of_upper_body_photos_reports_invented_legs(scene):
     """The true bodies of three photos (front-left, side, front-right) see most of the body but
     little of its back; the same photos cut at the waist leave legs and feet to be invented."""
     from pfavatar.body.coverage import album_coverage, coverage_lines
-    from pfavatar.body.fit import AlbumFit, PhotoFit
+    from pfavatar.body.album_fit import AlbumFit, PhotoFit
 
     _, true, poses, cams, photos = scene
     fit = AlbumFit(true, [PhotoFit(p.id, pose, cam, used=True) for p, pose, cam in zip(photos, poses, cams)])

@@ -1,33 +1,7 @@
-# Stage 2: the album body fit, BoothAvatar and the finished avatar.
-#   bodyfit/<subject>/      shared body shape + per-photo pose and camera (fit.json), album coverage, fit accuracy on synthetic albums, overlay.png
-#   boothavatar/<subject>/  canonical NeRF (avatar.safetensors + .json), loss history + curves, album fit report, validation renders
+# Stage 2: BoothAvatar and the finished avatar (the album body fit they start from: body.smk).
+#   boothavatar/<subject>/  canonical NeRF (avatar.safetensors + .json), loss_log.json/.csv + loss_curves.png, album fit report, validation renders
 #   avatar/<subject>/       the deliverable: NeRF, 4 GT-protocol views + masks, turntable.mp4, avatar.glb, avatar_rigged.glb (textured),
 #                           avatar.vrm, avatar.obj, index.html (the offline page), summary.png, evaluation.json, coverage.json
-
-
-rule bodyfit:
-    input:
-        prep="prep/{subject}",
-        album=synth_album,
-    output:
-        directory("bodyfit/{subject}"),
-    params:
-        cfg=stage_json("boothavatar", section=("album", "fit")),
-        body=stage_json("body"),
-        digest=digests("boothavatar", "body", sections={"boothavatar": ("album", "fit")}),
-        album=album,
-    conda:
-        "../../envs/pfavatar.yaml"
-    log:
-        "logs/bodyfit/{subject}.log",
-    benchmark:
-        "benchmarks/bodyfit/{subject}.tsv"
-    threads: 2
-    resources:
-        mem_mb=4000,
-    shell:
-        "python -m pfavatar.entry.bodyfit --params {params.cfg:q} --body {params.body:q} --samples {input.prep}/samples.json"
-        " --data-root . --album {params.album:q} --threads {threads} --out {output} --log {log}"
 
 
 rule boothavatar:
@@ -39,10 +13,10 @@ rule boothavatar:
         directory("boothavatar/{subject}"),
     params:
         cfg=stage_json("boothavatar"),
-        nerf=stage_json("nerf"),
-        body=stage_json("body"),
-        backend=stage_json("diffusion"),
-        digest=digests("boothavatar", "nerf", "body", "diffusion"),
+        nerf=stage_json("boothavatar", "nerf"),
+        body=stage_json("boothavatar", "body"),
+        backend=stage_json("boothavatar", "diffusion"),
+        digest=digests("boothavatar"),
     conda:
         "../../envs/pfavatar.yaml"
     log:
@@ -61,7 +35,7 @@ rule boothavatar:
         " --out {output} --log {log}"
 
 
-rule render:
+rule avatar:
     input:
         avatar="boothavatar/{subject}",
         prep="prep/{subject}",
@@ -71,23 +45,23 @@ rule render:
     output:
         avatar_report("avatar/{subject}"),
     params:
-        cfg=stage_json("render"),
+        cfg=stage_json("avatar"),
         device=torch_device,
-        nerf=stage_json("nerf"),
-        body=stage_json("body"),
-        evaluate=stage_json("evaluate"),
-        digest=digests("render", "nerf", "body", "evaluate"),
+        nerf=stage_json("avatar", "nerf"),
+        body=stage_json("avatar", "body"),
+        evaluate=stage_json("avatar", "evaluate"),
+        digest=digests("avatar"),
         album=album,
     conda:
         "../../envs/pfavatar.yaml"
     log:
-        "logs/render/{subject}.log",
+        "logs/avatar/{subject}.log",
     benchmark:
-        "benchmarks/render/{subject}.tsv"
+        "benchmarks/avatar/{subject}.tsv"
     threads: 2
     resources:
         mem_mb=8000,
     shell:
-        "python -m pfavatar.entry.render --params {params.cfg:q} --nerf {params.nerf:q} --body {params.body:q}"
+        "python -m pfavatar.entry.avatar --params {params.cfg:q} --nerf {params.nerf:q} --body {params.body:q}"
         " --avatar {input.avatar} --prep {input.prep} --bodyfit {input.bodyfit} --controlbooth {input.controlbooth} --album {params.album:q}"
         " --evaluate {params.evaluate:q} --device {params.device} --threads {threads} --out {output} --log {log}"

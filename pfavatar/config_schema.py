@@ -3,7 +3,7 @@
 The dataclasses stay the one source of truth: types, Literal choices, bounds (annotated-types),
 defaults, and each field's inline `# comment` as its description. Profiles and subject
 overrides hold partial stage sections: the same keys and bounds, no defaults (a key left out
-there is inherited, not reset). `python -m pfavatar.schema` rewrites
+there is inherited, not reset). `python -m pfavatar.config_schema` rewrites
 workflow/schemas/config.schema.json; a test checks the committed file is current.
 """
 
@@ -24,13 +24,14 @@ from typing import Annotated, Any, Literal, TypeVar, get_args, get_origin
 
 import annotated_types as at
 
-from pfavatar.config import SAFE_NAME, bounds, field_types, is_config_class, to_dict
+from pfavatar.config import bounds, field_types, is_config_class, to_dict
 from pfavatar.io.atomic import write_text
-from pfavatar.settings import VARIANT_STAGES, BenchConfig, PathsConfig, SubjectConfig
-from pfavatar.stages import STAGES, stage_class
+from pfavatar.names import SAFE_NAME
+from pfavatar.sections import SECTIONS, section_class
+from pfavatar.workflow_config import VARIANT_SECTIONS, BenchConfig, PathsConfig, SubjectConfig
 
 SCHEMA_PATH = "workflow/schemas/config.schema.json"
-REGENERATE = f"python -m pfavatar.schema  (writes {SCHEMA_PATH})"
+REGENERATE = f"python -m pfavatar.config_schema  (writes {SCHEMA_PATH})"
 _KEYWORDS = {at.Ge: ("minimum", "ge"), at.Gt: ("exclusiveMinimum", "gt"),
              at.Le: ("maximum", "le"), at.Lt: ("exclusiveMaximum", "lt")}
 
@@ -126,15 +127,15 @@ def _arg_name(tp: Any) -> str:
 def config_schema() -> dict:
     """The schema of the whole config file: stage sections, subjects, profiles, variants, paths, bench."""
     b = Builder()
-    sections = {stage: b.ref(stage_class(stage), partial=False) for stage in STAGES}
+    sections = {stage: b.ref(section_class(stage), partial=False) for stage in SECTIONS}
     overrides = {"type": "object", "additionalProperties": False,
-                 "properties": {stage: b.ref(stage_class(stage), partial=True) for stage in STAGES}}
+                 "properties": {stage: b.ref(section_class(stage), partial=True) for stage in SECTIONS}}
     b.defs["StageOverrides"] = {"description": "Partial stage sections: each key overrides the stage defaults", **overrides}
     subject = b.object(SubjectConfig, partial=False)
     subject["properties"]["overrides"] = {"description": "per-stage overrides of this subject",
                                           "$ref": "#/$defs/StageOverrides"}
     names = {"pattern": SAFE_NAME.pattern}
-    variant_overrides = {stage: b.ref(stage_class(stage), partial=True) for stage in VARIANT_STAGES}
+    variant_overrides = {stage: b.ref(section_class(stage), partial=True) for stage in VARIANT_SECTIONS}
     variant = {"type": "object", "additionalProperties": False, "properties": {
         **variant_overrides,
         "profiles": {"description": "profile name -> more of this variant's overrides for subjects of that profile",
