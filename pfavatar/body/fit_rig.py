@@ -84,6 +84,8 @@ class FitRig:
         child = [body.joint_index(n.replace("elbow", "wrist").replace("knee", "ankle")) for n in HINGES]
         limb = (body.joints[child] - body.joints[[body.joint_index(n) for n in HINGES]]).double()
         self.limbs = limb / limb.norm(dim=-1, keepdim=True)  # canonical forearm and shin directions
+        self.is_elbow = torch.tensor([n.endswith("elbow") for n in HINGES])
+        self.front, self.left = (torch.as_tensor(a, dtype=torch.float64) for a in (FRONT, LEFT))
         collapse = []  # each joint -> its nearest kept ancestor (itself when kept)
         for j in range(body.num_joints):
             a = j
@@ -137,11 +139,10 @@ class FitRig:
         d = self.limbs.to(params.dtype)
         v = (kin.rotvec_to_matrix(rot[:, self.hinge_slots]) @ d[..., None])[..., 0]
         bend = v - (v * d).sum(-1, keepdim=True) * d  # which way the forearm or shin folds, sin(angle) long
-        front = bend @ torch.as_tensor(FRONT, dtype=params.dtype)
-        side = bend @ torch.as_tensor(LEFT, dtype=params.dtype)
+        front = bend @ self.front.to(params.dtype)
+        side = bend @ self.left.to(params.dtype)
         slack = float(np.sin(margin))
-        elbow = torch.tensor([n.endswith("elbow") for n in HINGES])
-        wrong = torch.where(elbow, torch.relu(-front - slack), torch.relu(front - slack) + torch.relu(side.abs() - slack))
+        wrong = torch.where(self.is_elbow, torch.relu(-front - slack), torch.relu(front - slack) + torch.relu(side.abs() - slack))
         return over.square().sum((1, 2)) + wrong.square().sum(1)
 
     def posed(self, params: torch.Tensor, delta: torch.Tensor | None = None, with_vertices: bool = True):
