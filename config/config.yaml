@@ -152,6 +152,7 @@ pose:
   hand_wrist_max_dist: 0.25 # a hand is kept if its wrist is this close to the body wrist (x image diagonal)
   masked_input: false       # detect on the person-masked photo (helps in heavy clutter)
   min_keypoints: 4          # photos with fewer visible body joints are rejected
+  face_confidence: 0.6      # a BlazeFace face this sure, over the head keypoints, marks the photo as showing the face: the body fit's facing cue (1 = no face detection)
 
 crops:
   enabled: true             # head crops as extra samples (false = the paper's "without head data" ablation)
@@ -316,6 +317,7 @@ bodyfit:                    # the album body fit (rule bodyfit -> bodyfit/<subje
   yaw_starts: 4         # facing hypotheses tried per photo
   mirror_hypotheses: true  # also try each photo's keypoints with left and right swapped (detectors often swap them on back views)
   hypothesis_margin: 0.5   # hypotheses whose keypoint loss is within this fraction of the best are decided by the album's colours on the shared body
+  face_away_deg: 160.0  # a photo that shows the face (pose.face_confidence) is never fitted with the body facing farther than this from its camera (180 = no such rule)
   max_colour_disagreement: 2.0  # photos whose colours disagree with the other photos' by more than this x the album's median are dropped
   global_iters: 60      # Adam iterations on the camera only
   pose_iters: 150       # then on camera + body pose (keypoints)

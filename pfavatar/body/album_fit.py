@@ -22,6 +22,7 @@ class PhotoInput:
     mask: np.ndarray | None = None  # person mask (any size, same aspect), > 0.5 = person
     image: np.ndarray | None = None  # the photo, RGB in [0, 1] (any size, same aspect): decides the facing by colour
     focal_px: float | None = None  # focal length in pixels at (width, height), e.g. from EXIF
+    face_seen: bool = False  # a face detector found the person's face (pose stage): the body does not face away
 
 
 @dataclass

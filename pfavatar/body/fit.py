@@ -41,7 +41,7 @@ from pfavatar.body import kinematics as kin
 from pfavatar.body.album_fit import AlbumFit, PhotoFit, PhotoInput
 from pfavatar.body.camera import look_at, orbit_eye
 from pfavatar.body.facing import mirrored
-from pfavatar.body.fit_facing import choose_facing, colour_disagreement
+from pfavatar.body.fit_facing import choose_facing, colour_disagreement, facing_angles, rule_out_facing_away
 from pfavatar.body.fit_rig import FitRig
 from pfavatar.body.fit_terms import Silhouettes, iou, keypoint_loss, mask_size, photo_camera, project, silhouette
 from pfavatar.body.model import Body, BodyModel, CanonicalPose
@@ -64,6 +64,7 @@ class FitConfig:
     yaw_starts: Count = 4  # facing hypotheses per photo (evenly spaced)
     mirror_hypotheses: bool = True  # also try each photo's keypoints with left and right swapped (detectors often swap them on back views)
     hypothesis_margin: NonNegative = 0.5  # hypotheses whose keypoint loss is within this fraction of the best are decided by the album's colours
+    face_away_deg: Annotated[float, Interval(ge=90, le=180)] = 160.0  # a photo that shows the face (pose stage) is not fitted with the body facing farther than this from its camera (180 = no such rule)
     max_colour_disagreement: Positive = 2.0  # photos whose colours disagree with the other photos' on the shared surface by more than this x the album's median are dropped
     global_iters: NonNegativeInt = 60  # Adam iterations on the camera only
     pose_iters: NonNegativeInt = 150  # then on camera + body pose (keypoints)
@@ -146,13 +147,15 @@ def fit_album(model: BodyModel, shape: dict[str, float], canonical: CanonicalPos
         hyp = _hypotheses(rig, sel, cfg)
         losses = _fit_keypoints(rig, hyp, cfg).view(N, H)
         with torch.no_grad():
+            angles = facing_angles(hyp.rotation(), hyp.trans, rig.canonical(None)[2].mean(0)).view(N, H)
+            losses, ruled = rule_out_facing_away(losses, angles, sel, cfg.face_away_deg)
             best = choose_facing(rig, sel, losses, hyp.rotation().view(N, H, 3, 3), hyp.trans.view(N, H, 3),
                                  hyp.pose.view(N, H, -1), hyp.f.view(N, H)[:, 0], cfg.yaw_starts, cfg.hypothesis_margin,
                                  cfg.max_colour_disagreement, cfg.mask_resolution)
         batch = hyp.select(torch.arange(N) * H + best)
         sils = Silhouettes([p.mask for p in sel], [(p.width, p.height) for p in sel], cfg.mask_resolution, cfg.contour_points, rng)
         body, rig = _refine(model, body, rig, names, batch, sils, cfg)
-        fits = _report(rig, sel, batch, best, cfg)
+        fits = _report(rig, sel, batch, best, ruled, cfg)
         _judge(body, sel, fits, cfg)
         for i, fit in zip(usable, fits):
             out[i] = fit
@@ -259,8 +262,9 @@ def _refine_loss(rig: FitRig, b: _Batch, sils: Silhouettes, delta: torch.Tensor 
     return (per + cfg.silhouette_weight * sil).sum()
 
 
-def _report(rig: FitRig, photos: list[PhotoInput], b: _Batch, best: torch.Tensor, cfg: FitConfig) -> list[PhotoFit]:
-    """Each photo's fitted pose, camera, keypoint error and facing hypothesis."""
+def _report(rig: FitRig, photos: list[PhotoInput], b: _Batch, best: torch.Tensor, ruled: torch.Tensor, cfg: FitConfig) -> list[PhotoFit]:
+    """Each photo's fitted pose, camera, keypoint error and facing hypothesis (and how many
+    hypotheses its detected face ruled out)."""
     with torch.no_grad():
         j, _ = rig.posed(b.pose, with_vertices=False)
         err_px = (b.pixels(j) - b.kp[..., :2]).norm(dim=-1)
@@ -271,7 +275,8 @@ def _report(rig: FitRig, photos: list[PhotoInput], b: _Batch, best: torch.Tensor
         e_px = float((err_px[n] * w).sum() / w.sum())
         cam = photo_camera(R[n], b.trans[n].detach(), float(b.f[n]), p.width, p.height)
         fits.append(PhotoFit(p.id, rig.to_pose(b.pose[n].detach().numpy()), cam, e_px / float(b.size2d[n]), e_px, int((w > 0).sum()),
-                             facing={"hypothesis": int(best[n]) % cfg.yaw_starts, "mirrored": bool(best[n] >= cfg.yaw_starts)}))
+                             facing={"hypothesis": int(best[n]) % cfg.yaw_starts, "mirrored": bool(best[n] >= cfg.yaw_starts),
+                                     "face_seen": p.face_seen, **({"ruled_out": int(ruled[n])} if ruled[n] else {})}))
     return fits
 
 

@@ -1,6 +1,10 @@
 """The album fit's facing decision: which of a photo's hypotheses (yaw start, keypoints as
 detected or mirrored) the fit goes on with, and how far each fitted photo's colours are from
-the others' (`pfavatar.body.facing` holds the colour consensus itself)."""
+the others' (`pfavatar.body.facing` holds the colour consensus itself).
+
+A front view with left and right swapped and a back view project to the same keypoints, and a
+plain outfit looks alike from both sides, so neither keypoints nor colours can tell them apart.
+A detected face can: a photo that shows the face is never fitted with the body turned away."""
 
 from __future__ import annotations
 
@@ -16,6 +20,7 @@ from pfavatar.body.facing import SurfaceColours, consensus_choice, surface_colou
 from pfavatar.body.fit_rig import FitRig
 from pfavatar.body.fit_terms import mask_size, photo_camera
 from pfavatar.body.model import Body, Pose
+from pfavatar.body.world import FRONT
 
 log = logging.getLogger(__name__)
 
@@ -40,6 +45,25 @@ def photo_colours(body: Body, pose: Pose, camera: Camera, p: ColouredPhoto, reso
 def coloured(photos: list[ColouredPhoto]) -> bool:
     """The colour consensus needs every photo's image and mask, and a few photos."""
     return len(photos) >= 3 and all(p.image is not None and p.mask is not None for p in photos)
+
+
+def facing_angles(R: torch.Tensor, t: torch.Tensor, centre: torch.Tensor) -> torch.Tensor:
+    """Degrees (B,) between the canonical body's front (the pelvis is not posed: its rotation is
+    the camera's) and the direction from `centre` (3,) to each camera (world-to-camera R (B, 3, 3), t (B, 3))."""
+    eye = -(R.transpose(1, 2) @ t[..., None])[..., 0]
+    to_camera = torch.nn.functional.normalize(eye - centre.to(eye), dim=-1)
+    return torch.rad2deg(torch.acos((to_camera @ torch.as_tensor(FRONT, dtype=eye.dtype)).clamp(-1, 1)))
+
+
+def rule_out_facing_away(losses: torch.Tensor, angles: torch.Tensor, photos: list, max_deg: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """Losses (N, H) with the hypotheses of `photos` that show a face (`face_seen`), whose body
+    faces more than `max_deg` from the camera (angles (N, H)), set to infinity (never all of a
+    photo's), and how many each photo lost (N,)."""
+    away = torch.tensor([bool(p.face_seen) for p in photos], dtype=torch.bool)[:, None] & (angles > max_deg)
+    away &= ~away.all(1, keepdim=True)
+    for n in away.any(1).nonzero()[:, 0].tolist():
+        log.info("photo %s shows a face: %d facing-away hypotheses ruled out", photos[n].id, int(away[n].sum()))
+    return losses.masked_fill(away, float("inf")), away.sum(1)
 
 
 def choose_facing(rig: FitRig, photos: list[ColouredPhoto], losses: torch.Tensor, R: torch.Tensor, t: torch.Tensor,

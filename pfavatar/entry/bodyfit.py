@@ -60,15 +60,17 @@ def read_photos(samples: dict, data_root: Path) -> list[PhotoInput]:
             continue
         kp_path = data_root / s["keypoints"]
         try:
-            kp = np.asarray(json.loads(kp_path.read_text())["body"], dtype=np.float64).reshape(18, 3)
-        except (OSError, ValueError, KeyError) as exc:
+            record = json.loads(kp_path.read_text())
+            kp = np.asarray(record["body"], dtype=np.float64).reshape(18, 3)
+        except (OSError, ValueError, KeyError, TypeError) as exc:
             raise InputError(f"{kp_path}: not an OpenPose-18 keypoint file ({exc})") from None
         mask = cv2.imread(str(data_root / s["mask"]), cv2.IMREAD_GRAYSCALE)
         if mask is None:
             raise InputError(f"{data_root / s['mask']}: cannot read the person mask")
         w, h = int(s["width"]), int(s["height"])
         image = read_image(data_root / s["image"], "rgb")
-        photos.append(PhotoInput(s["id"], kp, w, h, mask.astype(np.float32) / 255.0, image, focal_px(focals.get(s["id"]), w, h)))
+        photos.append(PhotoInput(s["id"], kp, w, h, mask.astype(np.float32) / 255.0, image, focal_px(focals.get(s["id"]), w, h),
+                                 face_seen=bool(record.get("face"))))
     return photos
 
 

@@ -5,6 +5,11 @@ omitted (confidence 0) when its visibility is below the threshold or it lies out
 frame: truncation is the norm in OOTD photos, and ControlNet reads a missing joint as
 "not in view". Hands are matched to the body's wrists by distance, not by MediaPipe's
 handedness label (which assumes a mirrored selfie).
+
+The record also says whether the photo shows the person's face: a BlazeFace detection over
+the head keypoints. BlazePose reports the nose and eyes as visible on back views too (it
+infers them), so its keypoints cannot tell a back view from a front view with left and right
+swapped; a face detector only fires on a face. The body fit uses it to rule out facing away.
 """
 
 from __future__ import annotations
@@ -26,6 +31,7 @@ OPENPOSE_FROM_BLAZEPOSE = {
     11: 23, 12: 25, 13: 27, 14: 5, 15: 2, 16: 8, 17: 7,
 }
 BLAZEPOSE_WRIST = {"left": 15, "right": 16}
+HEAD_KEYPOINTS = (0, 14, 15, 16, 17)  # OpenPose nose, eyes, ears
 
 
 @dataclass(frozen=True)
@@ -37,6 +43,7 @@ class PoseConfig:
     hand_wrist_max_dist: NonNegative = 0.25  # a hand is kept if its wrist is this close to the body wrist (x image diagonal)
     masked_input: bool = False  # detect on the person-masked photo (helps in heavy clutter)
     min_keypoints: Annotated[int, Interval(ge=0, le=18)] = 4  # photos with fewer visible body joints are rejected
+    face_confidence: Fraction = 0.6  # a BlazeFace face this sure, over the head keypoints, marks the photo as showing the face (1 = never)
 
 
 def blazepose_to_openpose(landmarks: np.ndarray, width: int, height: int, min_visibility: float) -> np.ndarray:
@@ -90,6 +97,25 @@ def detect_hands(rgb: np.ndarray, blazepose: np.ndarray, cfg: PoseConfig) -> dic
     return out
 
 
+def detect_face(rgb: np.ndarray, body: np.ndarray, cfg: PoseConfig) -> dict | None:
+    """The most confident face (BlazeFace, full range) whose box, grown by half, holds a head
+    keypoint of `body` (18, 3): {"score", "box": [x0, y0, x1, y1] px}; None when no face shows."""
+    if cfg.face_confidence >= 1.0:
+        return None
+    h, w = rgb.shape[:2]
+    head = body[list(HEAD_KEYPOINTS)]
+    head = head[head[:, 2] > 0, :2]
+    best = None
+    for d in mpm.face_model(cfg.face_confidence).process(rgb).detections or []:
+        b = d.location_data.relative_bounding_box
+        x0, y0, bw, bh = b.xmin * w, b.ymin * h, b.width * w, b.height * h
+        near = (np.abs(head - [x0 + bw / 2, y0 + bh / 2]) <= 0.75 * np.array([bw, bh])).all(1)
+        score = float(d.score[0])
+        if near.any() and (best is None or score > best["score"]):
+            best = {"score": round(score, 3), "box": [round(v, 1) for v in (x0, y0, x0 + bw, y0 + bh)]}
+    return best
+
+
 def estimate_pose(rgb: np.ndarray, cfg: PoseConfig) -> dict:
     """Keypoints record of one photo (the JSON format of the conventions)."""
     h, w = rgb.shape[:2]
@@ -103,6 +129,7 @@ def estimate_pose(rgb: np.ndarray, cfg: PoseConfig) -> dict:
         "height": h,
         "body": body.round(3).tolist(),
         "hands": {k: None if v is None else v.round(3).tolist() for k, v in hands.items()},
+        "face": detect_face(rgb, body, cfg),
         "blazepose": blaze.round(4).tolist(),
         "world_landmarks": None if world is None else world.round(5).tolist(),
     }

@@ -86,3 +86,27 @@ def test_consensus_outvotes_one_wrong_photo():
     noisy = [[SurfaceColours(red * (1 + 0.1 * k), seen)] for k in range(4)]
     picks, _ = consensus_choice(noisy + [[slightly, unseen]])
     assert picks[-1] == 0  # but not one that agrees as well as the others do
+
+
+def test_a_seen_face_rules_out_the_back_view_its_keypoints_also_fit(album):
+    """A front photo whose detector swapped left and right: a back view with those labels fits its
+    keypoints as well as the front does, and a plain outfit cannot tell them apart either. The
+    detected face can."""
+    model, true, photos, truth = album
+    front = replace(photos[0], keypoints=mirrored(photos[0].keypoints), image=None)
+    others = [replace(p, image=None) for p in photos[1:]]
+    blind = fit_album(model, dict(true.shape), true.canonical_pose, [front] + others, FAST)
+    assert rotation_errors(blind, true, truth)[0] > 90  # the labels as detected: the body turned away
+    fit = fit_album(model, dict(true.shape), true.canonical_pose, [replace(front, face_seen=True)] + others, FAST)
+    assert rotation_errors(fit, true, truth)[0] < 30, fit.photos[0].facing
+    assert fit.photos[0].facing["face_seen"] and fit.photos[0].facing["mirrored"] and fit.photos[0].facing["ruled_out"] > 0
+    assert "ruled_out" not in fit.photos[1].facing  # no face, no rule
+
+
+def test_facing_angle_of_a_camera_in_front_and_behind():
+    from pfavatar.body.camera import look_at, orbit_eye
+    from pfavatar.body.fit_facing import facing_angles
+
+    w2c = np.stack([look_at(orbit_eye(az, 0.0, 3.0, np.zeros(3)), np.zeros(3)) for az in (0.0, 90.0, 180.0)])
+    angles = facing_angles(torch.tensor(w2c[:, :3, :3]), torch.tensor(w2c[:, :3, 3]), torch.zeros(3))
+    assert np.allclose(angles.numpy(), [0, 90, 180], atol=1e-4), angles

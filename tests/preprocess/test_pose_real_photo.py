@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from pfavatar.pose.openpose import palette
-from pfavatar.preprocess.pose import PoseConfig, estimate_pose, pose_map
+from pfavatar.preprocess.pose import PoseConfig, detect_face, estimate_pose, pose_map
 from pfavatar.preprocess.segment import Rejected
 
 # Hand-annotated on the 512 x 512 photo (pixels): nose tip; shoulder joints under the suit.
@@ -46,3 +46,19 @@ def test_no_person_is_rejected():
     blank = np.full((300, 200, 3), 180, np.uint8)
     with pytest.raises(Rejected, match="no person"):
         estimate_pose(blank, PoseConfig())
+
+
+def test_the_face_is_found_over_the_head_and_only_there(astronaut):
+    rec = estimate_pose(astronaut, PoseConfig())
+    face = rec["face"]
+    assert face is not None and face["score"] >= PoseConfig().face_confidence
+    x0, y0, x1, y1 = face["box"]
+    assert x0 < NOSE[0] < x1 and y0 < NOSE[1] < y1, face
+    body = np.array(rec["body"])
+    hidden = astronaut.copy()
+    hidden[int(y0) - 10:int(y1) + 10, int(x0) - 10:int(x1) + 10] = (60, 40, 30)  # the back of a head shows no face
+    assert detect_face(hidden, body, PoseConfig()) is None
+    elsewhere = body.copy()
+    elsewhere[[0, 14, 15, 16, 17], 1] += 300  # a face that is not this person's head (a poster, a passer-by)
+    assert detect_face(astronaut, elsewhere, PoseConfig()) is None
+    assert detect_face(astronaut, body, PoseConfig(face_confidence=1.0)) is None  # detection off
