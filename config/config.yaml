@@ -83,7 +83,7 @@ variants:                         # ablation overlays of section settings, appli
     bodyfit: {height_m: 0.0}
   height:                           # a synthetic album's true stature, as its owner would type it (to the centimetre)
     bodyfit: {given: stature}
-    render: &track_render {turntable: false, rigged: false, page: false}  # benchmark rows: views and scores, not the take-away files
+    render: &track_render {turntable: false, rigged: false, page: false, mesh: false}  # benchmark rows: views and scores, not the take-away files
   gt_body:                          # a synthetic album's true body shape; poses and cameras fitted (the paper's and PuzzleAvatar's protocol)
     bodyfit: {given: shape}
     render: *track_render
