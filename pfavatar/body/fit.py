@@ -147,9 +147,10 @@ def fit_album(model: BodyModel, shape: dict[str, float], canonical: CanonicalPos
         hyp = _hypotheses(rig, sel, cfg)
         losses = _fit_keypoints(rig, hyp, cfg).view(N, H)
         with torch.no_grad():
-            angles = facing_angles(hyp.rotation(), hyp.trans, rig.canonical(None)[2].mean(0)).view(N, H)
+            R = hyp.rotation()
+            angles = facing_angles(R, hyp.trans, rig.canonical(None)[2].mean(0)).view(N, H)
             losses, ruled = rule_out_facing_away(losses, angles, sel, cfg.face_away_deg)
-            best = choose_facing(rig, sel, losses, hyp.rotation().view(N, H, 3, 3), hyp.trans.view(N, H, 3),
+            best = choose_facing(rig, sel, losses, R.view(N, H, 3, 3), hyp.trans.view(N, H, 3),
                                  hyp.pose.view(N, H, -1), hyp.f.view(N, H)[:, 0], cfg.yaw_starts, cfg.hypothesis_margin,
                                  cfg.max_colour_disagreement, cfg.mask_resolution)
         batch = hyp.select(torch.arange(N) * H + best)
