@@ -17,6 +17,8 @@ $(STAMP): envs/requirements.txt envs/requirements-nodeps.txt pyproject.toml
 	# three-vrm with esbuild; the browser test drives Chromium with playwright-core.
 	npm install --silent --no-save --prefix $(VENV)/node gltf-validator@2.0.0-dev.3.10 three@0.187.0 \
 		@pixiv/three-vrm@3.5.5 esbuild@0.28.2 playwright-core@1.65.2
+	# the body model's data, built once per machine (pfavatar.body.cache): no run pays for it
+	$(BIN)/python -c "from pfavatar.body.anny_model import load_anny; load_anny()"
 	touch $(STAMP)
 
 setup: $(STAMP)

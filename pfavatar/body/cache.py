@@ -1,9 +1,10 @@
 """Where built body-model data is cached, shared by the workflow, tests and benchmarks.
 
-`PFAVATAR_CACHE` if set, else `<repository>/results/cache` (results/ is the workflow's
-workdir and git-ignored). Anny's first build (~1 minute, ~800 MB of intermediate files)
-lands in `<cache>/anny`; later builds load it in well under a second. `build_lock` keeps
-parallel rules of a fresh results folder from building it twice at once.
+`PFAVATAR_CACHE` if set, else `$XDG_CACHE_HOME/pfavatar` (`~/.cache/pfavatar`). The data belongs
+to the installed body model, not to one results folder: Anny's first build (about 3 minutes on
+2 cores, ~800 MB of intermediate files, done by `make setup`) lands in `<cache>/anny`, and every
+later build, from any results folder, loads it in well under a second. `build_lock` keeps
+parallel rules from building it twice at once.
 """
 
 from __future__ import annotations
@@ -18,7 +19,8 @@ REPO_ROOT = Path(__file__).resolve().parents[2]
 
 
 def cache_dir(sub: str = "") -> Path:
-    root = Path(os.environ.get("PFAVATAR_CACHE") or REPO_ROOT / "results" / "cache")
+    user_cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    root = Path(os.environ.get("PFAVATAR_CACHE") or user_cache / "pfavatar")
     path = root / sub if sub else root
     path.mkdir(parents=True, exist_ok=True)
     return path

@@ -34,14 +34,24 @@ from pfavatar.evaluate.models import EvaluateConfig, load_networks
 from pfavatar.io.atomic import atomic_dir, write_json
 from pfavatar.io.images import read_image, write_png
 from pfavatar.nerf.config import NerfConfig
+from pfavatar.nerf.field import PRIOR_BUFFERS, AvatarField
+from pfavatar.nerf.hashgrid import UntrainedGrid
 from pfavatar.nerf.occupancy import OccupancyGrid
 from pfavatar.page.bundle import write_models, write_viewer
 from pfavatar.page.html import avatar_page
 
 
-def untextured(nerf_cfg: NerfConfig, body, occupancy_cfg, device: torch.device) -> tuple:
-    """The body-only initialisation of `body` and its occupancy grid (the untextured baseline)."""
-    field = init_field(nerf_cfg, body, device)
+def untextured(nerf_cfg: NerfConfig, body, occupancy_cfg, device: torch.device, prior_of: AvatarField | None = None) -> tuple:
+    """The body-only initialisation of `body` and its occupancy grid (the untextured baseline),
+    with its untrained hash grid's lookups skipped (the same images to 1e-4, much faster).
+    `prior_of`: a field initialised from the same body, whose mesh prior is copied (the body's
+    signed distance is the slow part of an initialisation)."""
+    if prior_of is None:
+        field = init_field(nerf_cfg, body, device)
+    else:
+        field = AvatarField(nerf_cfg.field).to(device)
+        field.load_state_dict({k: prior_of.state_dict()[k] for k in PRIOR_BUFFERS}, strict=False)
+    field.encoding = UntrainedGrid(field.encoding.output_dim).to(device)
     occupancy = OccupancyGrid(occupancy_cfg, field=field).to(device)
     occupancy.update(field)
     return field, occupancy
@@ -141,7 +151,7 @@ def main(argv=None):
     held_out = load_holdout_inputs(src, Path(args.bodyfit), prep, avatar.body, cfg.holdout_size) if cfg.evaluate else []
     inits = {}  # the untextured starting bodies: the fitted one (GT views and held-out photos) and the configured one (GT views)
     if cfg.evaluate_body_init and (gt_folder is not None or held_out):
-        inits["body_init"] = untextured(nerf_cfg, avatar.body, avatar.occupancy.cfg, device)
+        inits["body_init"] = untextured(nerf_cfg, avatar.body, avatar.occupancy.cfg, device, prior_of=avatar.field)
     if cfg.evaluate_body_init and gt_folder is not None:
         inits["configured_body_init"] = untextured(nerf_cfg, build_body(body_cfg), avatar.occupancy.cfg, device)
     with atomic_dir(args.out) as tmp:

@@ -96,6 +96,9 @@ def mesh_signed_distance(vertices, faces, points: np.ndarray, spacing: float, ne
     return out
 
 
+PRIOR_BUFFERS = ("bbox_min", "bbox_max", "log_bias")  # what `AvatarField.init_from_mesh` sets: the body's mesh prior
+
+
 class AvatarField(nn.Module):
     """Instant-NGP radiance field over an axis-aligned box of canonical space (metres)."""
 

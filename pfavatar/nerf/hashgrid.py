@@ -39,6 +39,19 @@ def level_layout(cfg: HashGridConfig) -> list[tuple[float, int, int, bool]]:
     return layout
 
 
+class UntrainedGrid(nn.Module):
+    """A freshly initialised hash grid without the lookups: its table is uniform in +-1e-4 at
+    init, so its features are zero to 1e-4 and a field's output (density, colour) is the same to
+    that order. The untextured body renders through this in about a quarter of the time."""
+
+    def __init__(self, output_dim: int):
+        super().__init__()
+        self.output_dim = output_dim
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return x.new_zeros(x.shape[0], self.output_dim)
+
+
 class HashGrid(nn.Module):
     """x (N, 3) in [0, 1]^3 -> features (N, n_levels * features_per_level)."""
 

@@ -118,3 +118,20 @@ def test_bf16_precision_computes_low_and_keeps_fp32_weights():
     torch.testing.assert_close(s, s_ref, rtol=5e-2, atol=0)  # densities: relative
     (s.sum() + c.sum()).backward()
     assert all(p.dtype == torch.float32 and p.grad is not None and p.grad.dtype == torch.float32 for p in low.parameters())
+
+
+def test_an_untrained_field_renders_the_same_without_its_hash_lookups(body_field):
+    """The untextured body's shortcut: a fresh table's +-1e-4 features change no pixel by 1e-3."""
+    from pfavatar.body.camera import Camera
+    from pfavatar.nerf.hashgrid import UntrainedGrid
+
+    field, occ = body_field
+    cam = Camera.orbit(30, 10, 3.0, 40.0, 32, 32, target=(0, 0.88, 0))
+    with torch.no_grad():
+        full = render(field, occ, cam)
+        grid, field.encoding = field.encoding, UntrainedGrid(field.encoding.output_dim)
+        short = render(field, occ, cam)
+        field.encoding = grid
+    assert full["opacity"].max() > 0.9  # the body is in the picture
+    for key in ("rgb", "opacity", "depth"):
+        assert (full[key] - short[key]).abs().max() < 1e-3, key
