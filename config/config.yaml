@@ -101,7 +101,7 @@ profiles:
       export: {turntable_frames: 24, turntable_size: 256, mesh_resolution: 128}
     bodyfit: {global_iters: 40, pose_iters: 100, refine_iters: 80}
     boothavatar:
-      train: {steps: 250, resolution: {kind: step, points: [[0.0, 32], [0.5, 64]]}, unet_resolution: 64, checkpoint_every: 125, validate_every: 125, validation_size: 96, log_every: 10}
+      train: {steps: 125, resolution: {kind: step, points: [[0.0, 32], [0.5, 64]]}, unet_resolution: 64, checkpoint_every: 60, validate_every: 125, validation_size: 96, log_every: 10}
       weights: {sds: 0.002}
       album: {rays_per_step: 512}
       geo: {num_points: 8000, batch: 1024}

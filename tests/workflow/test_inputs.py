@@ -94,7 +94,7 @@ def test_tracker_hands_and_tracks_what_the_row_says(repo):
     tracked = tracker.digests("boothavatar", who)
     assert [t.split(":")[0] for t in tracked.split()] == ["boothavatar", "nerf", "body", "diffusion"]
     key = tracked.split()[0].split(":")[1]
-    assert json.loads((repo / "results" / "work" / "configs" / "boothavatar" / f"{key}.json").read_text())["train"]["steps"] == 250
+    assert json.loads((repo / "results" / "work" / "configs" / "boothavatar" / f"{key}.json").read_text())["train"]["steps"] == 125
     edited = tracker.section("boothavatar", who)
     edited["sds"] = {**edited.get("sds", {}), "guidance_scale": 5.0}
     assert tracker.changes("boothavatar", edited, [tracked]) == "boothavatar.sds.guidance_scale: 7.5 -> 5.0"
