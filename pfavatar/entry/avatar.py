@@ -41,19 +41,23 @@ from pfavatar.page.bundle import write_models, write_viewer
 from pfavatar.page.html import avatar_page
 
 
-def untextured(nerf_cfg: NerfConfig, body, occupancy_cfg, device: torch.device, prior_of: AvatarField | None = None) -> tuple:
-    """The body-only initialisation of `body` and its occupancy grid (the untextured baseline),
-    with its untrained hash grid's lookups skipped (the same images to 1e-4, much faster).
-    `prior_of`: a field initialised from the same body, whose mesh prior is copied (the body's
-    signed distance is the slow part of an initialisation)."""
-    if prior_of is None:
-        field = init_field(nerf_cfg, body, device)
-    else:
-        field = AvatarField(nerf_cfg.field).to(device)
-        field.load_state_dict({k: prior_of.state_dict()[k] for k in PRIOR_BUFFERS}, strict=False)
-    field.encoding = UntrainedGrid(field.encoding.output_dim).to(device)
-    occupancy = OccupancyGrid(occupancy_cfg, field=field).to(device)
-    occupancy.update(field)
+def untextured(nerf_cfg: NerfConfig, body, occupancy_cfg, device: torch.device, seed: int,
+               prior_of: AvatarField | None = None) -> tuple:
+    """The body-only initialisation of `body` and its occupancy grid (the untextured baseline):
+    drawn from BoothAvatar's `seed`, so its colour is that of the field BoothAvatar started from,
+    whatever ran before; its untrained hash grid's lookups are skipped (the same images to 1e-4,
+    much faster). `prior_of`: a field initialised from the same body, whose mesh prior is copied
+    (the body's signed distance is the slow part of an initialisation)."""
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(seed)
+        if prior_of is None:
+            field = init_field(nerf_cfg, body, device)
+        else:
+            field = AvatarField(nerf_cfg.field).to(device)
+            field.load_state_dict({k: prior_of.state_dict()[k] for k in PRIOR_BUFFERS}, strict=False)
+        field.encoding = UntrainedGrid(field.encoding.output_dim).to(device)
+        occupancy = OccupancyGrid(occupancy_cfg, field=field).to(device)
+        occupancy.update(field)
     return field, occupancy
 
 
@@ -150,10 +154,11 @@ def main(argv=None):
     samples = json.loads((prep / "samples.json").read_text())
     held_out = load_holdout_inputs(src, Path(args.bodyfit), prep, avatar.body, cfg.holdout_size) if cfg.evaluate else []
     inits = {}  # the untextured starting bodies: the fitted one (GT views and held-out photos) and the configured one (GT views)
+    seed = int(json.loads((src / "manifest.json").read_text()).get("seed") or 0)  # BoothAvatar's
     if cfg.evaluate_body_init and (gt_folder is not None or held_out):
-        inits["body_init"] = untextured(nerf_cfg, avatar.body, avatar.occupancy.cfg, device, prior_of=avatar.field)
+        inits["body_init"] = untextured(nerf_cfg, avatar.body, avatar.occupancy.cfg, device, seed, prior_of=avatar.field)
     if cfg.evaluate_body_init and gt_folder is not None:
-        inits["configured_body_init"] = untextured(nerf_cfg, build_body(body_cfg), avatar.occupancy.cfg, device)
+        inits["configured_body_init"] = untextured(nerf_cfg, build_body(body_cfg), avatar.occupancy.cfg, device, seed)
     with atomic_dir(args.out) as tmp:
         for name in ("avatar.safetensors", "avatar.json", "loss_curves.png", "album_report.json", "photo_params.json", "loss_log.json", "loss_log.csv"):
             shutil.copy2(src / name, tmp / name)
