@@ -399,11 +399,14 @@ boothavatar:                # stage 2: distil the canonical NeRF avatar -> booth
       mode: gain_bias       # off | gain_bias (per-channel gain + bias) | affine (3x3 matrix + bias)
       weight: 1.0           # prior toward the identity: squared deviation of matrix and bias, mean over photos
       lr: 0.005             # Adam learning rate of the transforms
-    refine:                 # per-photo rigid camera correction (axis-angle about the posed body's centre + translation), trained through the same terms
+    refine:                 # per-photo corrections trained through the same terms: a rigid camera correction (axis-angle about the posed body's centre + translation) and the body pose's joint rotations
       enabled: false        # refine each used photo's camera (boothavatar/<s>/photo_params.json: refined w2c, change in degrees / cm; render's evaluation.json `fit_refined` on a synthetic album)
       lr: 0.001             # Adam learning rate (radians and metres per step)
       rotation_weight: 10.0 # prior on the squared rotation (rad^2), mean over photos
       translation_weight: 100.0  # prior on the squared translation (m^2), mean over photos
+      pose: false           # refine each used photo's body pose, the fitted joints' rotations, to first order around the fit (photo_params.json: refined pose, largest joint change in degrees; `fit_refined` scores it)
+      pose_lr: 0.002        # Adam learning rate of the joint corrections (radians per step)
+      pose_weight: 1.0      # prior on the squared joint corrections (rad^2, summed over joints), mean over photos
   weights:                  # loss weights, each schedulable
     sds: 1.0                # 3D-SDS (0 = no diffusion model is loaded)
     geo: 1.0                # multiplies geo.weight

@@ -9,8 +9,8 @@ an opacity term that pushes every ray to be either empty or opaque (a crisp surf
 haze), and a surface-colour term: the field's colour at the exact canonical surface point
 each person pixel shows, which converges in a fraction of the steps ray rendering needs.
 
-Each photo's learned colour transform and camera correction (`PhotoParams`) sit between the
-field and that photo's pixels in both colour terms. `holdout` photos, those whose surface the
+Each photo's learned colour transform, camera and pose corrections (`PhotoParams`) sit between
+the field and that photo's pixels in both colour terms. `holdout` photos, those whose surface the
 other photos see best, are kept out of every term: the avatar's prediction of them is its quality
 figure without ground truth (scored by the render stage, `pfavatar.evaluate.holdout`).
 """
@@ -31,6 +31,7 @@ from pfavatar.avatar.photo_params import AppearanceConfig, PhotoParams, RefineCo
 from pfavatar.avatar.photo_rays import PERSON, PhotoSource, RayBatch, composite_rays
 from pfavatar.body.coverage import MAX_SIDE, redundant_photos
 from pfavatar.body.album_fit import AlbumFit
+from pfavatar.body.model import Body, Pose
 from pfavatar.body.posed_space import PosedSpace
 from pfavatar.config import Count, NonNegative, NonNegativeInt, Positive
 from pfavatar.io.images import read_image
@@ -82,16 +83,19 @@ class PhotoEntry:
     source: PhotoSource
     image: np.ndarray  # working-resolution RGB (for the summary)
     mask: np.ndarray
+    pose: Pose | None = None  # the fitted body pose (needed to refine it)
 
 
 class AlbumTerm:
     """Fitted album photos and their ray sources."""
 
-    def __init__(self, entries: list[PhotoEntry], report: list[dict], cfg: AlbumConfig):
+    def __init__(self, entries: list[PhotoEntry], report: list[dict], cfg: AlbumConfig, body: Body | None = None):
+        """`body`: the fitted body (needed to refine the photos' poses)."""
         self.entries, self.report, self.cfg = entries, report, cfg
         self.device = torch.device("cpu")  # where `loss` computes (the trainer sets its own); rays are drawn on the host
         centres = np.array([e.source.posed.mean(0) for e in entries]).reshape(-1, 3)
-        self.params = PhotoParams(len(entries), centres, cfg.appearance, cfg.refine)
+        self.params = PhotoParams(len(entries), centres, cfg.appearance, cfg.refine, body, [e.pose for e in entries])
+        self.joint_names = body.joint_names if body is not None else []
 
     def __len__(self) -> int:
         return sum(len(e.source.person_idx) for e in self.entries)
@@ -132,11 +136,11 @@ class AlbumTerm:
                 continue
             row.update(used=True, width=W, height=H, person_rays=int(len(src.person_idx)),
                        background_rays=int(len(src.background_idx)), mask_coverage=round(src.mask_coverage, 3))
-            entries.append(PhotoEntry(s["id"], src, image, mask))
+            entries.append(PhotoEntry(s["id"], src, image, mask, pf.pose))
             report.append(row)
             log.info("album photo %s: %dx%d, %d person and %d background rays, %.0f%% of the mask near the body",
                      s["id"], W, H, len(src.person_idx), len(src.background_idx), 100 * src.mask_coverage)
-        return cls(entries, report, cfg)
+        return cls(entries, report, cfg, body)
 
     def _chosen(self, generator: torch.Generator) -> list[int]:
         k = min(self.cfg.photos_per_step, len(self.entries))
@@ -155,7 +159,7 @@ class AlbumTerm:
             pools = [(src.person_idx, per - n_bg), (src.background_idx, n_bg if len(src.background_idx) else 0)]
             idx = np.concatenate([pool[torch.randint(0, len(pool), (n,), generator=generator).numpy()]
                                   for pool, n in pools if n > 0])
-            parts.append(src.rays(idx, cfg.samples_per_ray, generator, warp=self.params.warp(i)))
+            parts.append(src.rays(idx, cfg.samples_per_ray, generator, warp=self.params.warp(i), pose=self.params.pose_warp(i)))
             photo.append(torch.full((len(idx),), i, dtype=torch.long))
         batch = RayBatch(*(torch.cat([getattr(p, f) for p in parts]) for f in ("points", "valid", "deltas", "rgb", "label", "posed")))
         return batch, torch.cat(photo)
@@ -166,17 +170,21 @@ class AlbumTerm:
 
     def _surface(self, field_fn, generator: torch.Generator) -> torch.Tensor | None:
         """The surface-colour term: the field's colour at canonical surface points, through each
-        photo's colour transform, against the photo's colour where its (refined) camera sees them."""
+        photo's colour transform, against the photo's colour where its (refined) camera sees them
+        (in its refined pose)."""
         n = max(1, self.cfg.surface_points_per_step // self.cfg.photos_per_step)
+        refine = self.cfg.refine
         pts, target, photo = [], [], []
         for i in self._chosen(generator):
             src = self.entries[i].source
             if not len(src.surface_points):
                 continue
-            canonical, rgb, posed = src.surface(n, generator)
-            if self.cfg.refine.enabled:
+            sample = src.surface(n, generator)
+            rgb = sample.rgb
+            if refine.enabled or refine.pose:
+                posed = self.params.refined_surface(i, sample.posed, sample.face, sample.bary)
                 rgb = src.colour_at(self.params.project(i, src.camera, posed))
-            pts.append(canonical)
+            pts.append(sample.canonical)
             target.append(rgb)
             photo.append(torch.full((n,), i, dtype=torch.long))
         if not pts:
@@ -188,7 +196,7 @@ class AlbumTerm:
     def loss(self, field_fn, generator: torch.Generator) -> dict[str, torch.Tensor]:
         """Photometric (person pixels, over a random background), silhouette, opacity, prior and
         surface-colour terms on a ray batch, and the priors of the photos' colour transforms
-        (`appearance`) and camera corrections (`camera`), already weighted."""
+        (`appearance`), camera (`camera`) and pose corrections (`pose`), already weighted."""
         dev = self.device
         b, photo = self.batch(generator)
         n, S = b.valid.shape
@@ -222,10 +230,13 @@ class AlbumTerm:
             terms["appearance"] = self.cfg.appearance.weight * self.params.colour_prior()
         if self.cfg.refine.enabled:
             terms["camera"] = self.params.camera_prior()
+        if self.cfg.refine.pose:
+            terms["pose"] = self.params.pose_prior()
         return terms
 
     def photo_params(self) -> list[dict]:
-        """Per trained photo: its colour transform and, when refined, its refined `w2c` (the intrinsics are the fit's) and the change."""
+        """Per trained photo: its colour transform and, when refined, its refined `w2c` (the intrinsics
+        are the fit's) and pose, and how much each changed."""
         rows = []
         with torch.no_grad():
             M, bias = self.params.colour_matrices(), getattr(self.params, "colour_bias", None)
@@ -234,5 +245,8 @@ class AlbumTerm:
                 if self.cfg.refine.enabled:
                     w2c, change = self.params.refined_w2c(i, e.source.camera)
                     row.update(w2c=w2c.tolist(), **change)
+                if self.cfg.refine.pose:
+                    pose, change_deg = self.params.poses.refined(i)
+                    row.update(pose=pose.to_json(self.joint_names), pose_change_deg=round(change_deg, 3))
                 rows.append(row)
         return rows

@@ -1,4 +1,4 @@
-"""What BoothAvatar learns per album photo beside the canonical field: its colour and its camera.
+"""What BoothAvatar learns per album photo beside the canonical field: its colour, camera and pose.
 
 Album photos are taken under different lights and white balances, while the avatar has one
 colour: each photo gets a small colour transform (per-channel gain + bias, or a 3x3 matrix +
@@ -8,7 +8,9 @@ photo is a few degrees off (a silhouette and keypoints pin a pose only so far); 
 a rigid correction (axis-angle rotation about the posed body's centre, and a translation), held
 to the fit by a prior. The correction moves the world the photo's camera sees: its refined
 camera is `w2c @ D` with `D x = R (x - c) + c + t`, so the photo's rays sample the posed body at
-`D^-1` of their uncorrected points, and a posed surface point y projects at `w2c D y`.
+`D^-1` of their uncorrected points, and a posed surface point y projects at `w2c D y`. The
+fitted body pose gets a correction of its joint rotations too (`pfavatar.avatar.pose_correction`),
+applied before the camera's.
 """
 
 from __future__ import annotations
@@ -21,7 +23,9 @@ import numpy as np
 import torch
 from torch import nn
 
+from pfavatar.avatar.pose_correction import PoseCorrections
 from pfavatar.body.camera import Camera
+from pfavatar.body.model import Body, Pose
 from pfavatar.config import NonNegative, Positive
 
 
@@ -36,9 +40,12 @@ class AppearanceConfig:
 
 @dataclass(frozen=True)
 class RefineConfig:
-    """Per-photo rigid camera correction, trained through the photometric and surface-colour terms."""
+    """Per-photo rigid camera and body-pose corrections, trained through the photometric and surface-colour terms."""
 
     enabled: bool = False  # refine each used photo's camera during BoothAvatar
+    pose: bool = False  # refine each used photo's body pose (its fitted joints' rotations) during BoothAvatar
+    pose_lr: Positive = 0.002  # Adam learning rate of the joint corrections (radians per step)
+    pose_weight: NonNegative = 1.0  # prior weight on the squared joint corrections (rad^2, summed over joints), mean over photos
     lr: Positive = 0.001  # Adam learning rate (radians and metres per step)
     rotation_weight: NonNegative = 10.0  # prior weight on the squared rotation (rad^2), mean over photos
     translation_weight: NonNegative = 100.0  # prior weight on the squared translation (m^2), mean over photos
@@ -52,10 +59,12 @@ def axis_angle_matrix(r: torch.Tensor) -> torch.Tensor:
 
 
 class PhotoParams(nn.Module):
-    """Colour transforms and rigid camera corrections of `n` photos (identity at the start)."""
+    """Colour transforms, rigid camera and pose corrections of `n` photos (identity at the start)."""
 
-    def __init__(self, n: int, centres: np.ndarray, appearance: AppearanceConfig, refine: RefineConfig):
-        """`centres` (n, 3): each photo's posed body centre, the pivot of its rotation correction."""
+    def __init__(self, n: int, centres: np.ndarray, appearance: AppearanceConfig, refine: RefineConfig,
+                 body: Body | None = None, poses: list[Pose] | None = None):
+        """`centres` (n, 3): each photo's posed body centre, the pivot of its rotation correction;
+        `body` and the photos' fitted `poses`: needed to refine the poses."""
         super().__init__()
         self.appearance, self.refine = appearance, refine
         self.register_buffer("centres", torch.as_tensor(np.asarray(centres, np.float32).reshape(n, 3)))
@@ -68,6 +77,10 @@ class PhotoParams(nn.Module):
         if refine.enabled:
             self.rotation = nn.Parameter(torch.zeros(n, 3))
             self.translation = nn.Parameter(torch.zeros(n, 3))
+        if refine.pose:
+            if body is None or poses is None or len(poses) != n:
+                raise ValueError("refining the poses needs the body and every photo's fitted pose")
+            self.poses = PoseCorrections(body, poses)
 
     def param_groups(self) -> list[dict]:
         """Adam groups, each with its own fixed rate (`fixed_lr`: the field's schedule leaves them alone)."""
@@ -77,6 +90,8 @@ class PhotoParams(nn.Module):
             groups.append({"params": colour, "lr": self.appearance.lr, "fixed_lr": self.appearance.lr})
         if self.refine.enabled:
             groups.append({"params": [self.rotation, self.translation], "lr": self.refine.lr, "fixed_lr": self.refine.lr})
+        if self.refine.pose:
+            groups.append({"params": [self.poses.delta], "lr": self.refine.pose_lr, "fixed_lr": self.refine.pose_lr})
         return groups
 
     # ---- colour ----
@@ -117,10 +132,24 @@ class PhotoParams(nn.Module):
         R, t, c = self.rigid(i)
         return lambda q: (q - c - t) @ R + c
 
+    def pose_warp(self, i: int):
+        """Photo i's points of its refined pose (N, 3) torch, with their nearest posed triangle and
+        barycentrics -> the fitted pose's points (differentiable in the correction), or None when
+        pose refinement is off."""
+        if not self.refine.pose:
+            return None
+        return lambda q, face, bary: self.poses.backward_points(i, q, face, bary)
+
+    def refined_surface(self, i: int, points: torch.Tensor, face: np.ndarray, bary: np.ndarray) -> torch.Tensor:
+        """Fitted-pose posed surface points (N, 3) (their triangle and barycentrics) -> where photo i's refined pose puts them."""
+        return self.poses.forward_points(i, points, face, bary) if self.refine.pose else points
+
     def project(self, i: int, camera: Camera, points: torch.Tensor) -> torch.Tensor:
         """Pixel coordinates (N, 2) of posed points (N, 3) through photo i's refined camera."""
-        R, t, c = self.rigid(i)
-        moved = (points - c) @ R.T + c + t
+        moved = points
+        if self.refine.enabled:
+            R, t, c = self.rigid(i)
+            moved = (points - c) @ R.T + c + t
         w2c = camera.w2c.to(points)
         cam = moved @ w2c[:3, :3].T + w2c[:3, 3]
         uv = cam @ camera.K.to(points).T
@@ -131,6 +160,11 @@ class PhotoParams(nn.Module):
             return self.centres.new_zeros(())
         return (self.refine.rotation_weight * self.rotation.square().sum(1)
                 + self.refine.translation_weight * self.translation.square().sum(1)).mean()
+
+    def pose_prior(self) -> torch.Tensor:
+        if not self.refine.pose:
+            return self.centres.new_zeros(())
+        return self.refine.pose_weight * self.poses.prior().to(self.centres.device)
 
     @torch.no_grad()
     def refined_w2c(self, i: int, camera: Camera) -> tuple[torch.Tensor, dict]:

@@ -51,6 +51,17 @@ class RayBatch:
     posed: torch.Tensor  # (R, S, 3) the samples' posed-space positions
 
 
+@dataclass
+class SurfaceSample:
+    """Surface points a photo's person pixels show exactly."""
+
+    canonical: torch.Tensor  # (N, 3) canonical positions
+    rgb: torch.Tensor  # (N, 3) the photo's colour there
+    posed: torch.Tensor  # (N, 3) their fitted-pose positions
+    face: np.ndarray  # (N,) the posed triangle each lies on
+    bary: np.ndarray  # (N, 3) and its barycentrics
+
+
 class PhotoSource:
     """One fitted photo's pixel maps and posed body, ready to sample rays from."""
 
@@ -97,19 +108,22 @@ class PhotoSource:
         faces = space.faces
         frags = rasterize(camera, torch.as_tensor(self.posed, dtype=torch.float32), torch.as_tensor(faces))
         hit = (frags.face.numpy().reshape(-1) >= 0) & (self.label == PERSON)
-        tri = faces[frags.face.numpy().reshape(-1)[hit]]
-        bary = frags.bary.numpy().reshape(-1, 3)[hit]
+        self.surface_face = frags.face.numpy().reshape(-1)[hit].astype(np.int32)  # the posed triangle each one lies on
+        self.surface_bary = frags.bary.numpy().reshape(-1, 3)[hit].astype(np.float32)
+        tri, bary = faces[self.surface_face], self.surface_bary
         cv = space.canonical_vertices.astype(np.float32)
         self.surface_points = np.einsum("nk,nkc->nc", bary, cv[tri]).astype(np.float32)
         self.surface_posed = np.einsum("nk,nkc->nc", bary, self.posed[tri]).astype(np.float32)  # where the photo's camera sees them
         self.surface_rgb = self.image[torch.as_tensor(np.flatnonzero(hit))]
 
-    def rays(self, idx: np.ndarray, samples: int, generator: torch.Generator, warp=None) -> RayBatch:
+    def rays(self, idx: np.ndarray, samples: int, generator: torch.Generator, warp=None, pose=None) -> RayBatch:
         """Stratified samples of the rays through flat pixel indices `idx`, mapped to canonical space.
 
-        `warp` (torch (N, 3) -> (N, 3)): the photo's camera correction (`PhotoParams.warp`); the
-        nearest-surface blend transforms are taken at the warped points as constants, and applied
-        in torch, so the canonical points are differentiable in the correction."""
+        `warp` (torch (N, 3) -> (N, 3)): the photo's camera correction (`PhotoParams.warp`);
+        `pose` ((N, 3), nearest posed triangle, barycentrics -> (N, 3)): its pose correction
+        (`PhotoParams.pose_warp`). The nearest-surface blend transforms are taken at the warped
+        points as constants, and applied in torch, so the canonical points are differentiable in
+        both corrections."""
         cam = self.camera
         W = cam.width
         px = torch.as_tensor(idx % W, dtype=torch.float32) + 0.5
@@ -125,7 +139,7 @@ class PhotoSource:
         if warp is not None:
             pts = warp(pts)
         mapping = self.space.to_canonical(pts.detach().numpy().astype(np.float64))
-        canon, valid = mapping.apply(pts), mapping.valid
+        canon, valid = mapping.apply(pts if pose is None else pose(pts, mapping.face, mapping.bary)), mapping.valid
         step = (far - near) / samples * dirs.norm(dim=-1)
         return RayBatch(
             points=canon.reshape(len(idx), samples, 3),
@@ -136,11 +150,12 @@ class PhotoSource:
             posed=pts.detach().reshape(len(idx), samples, 3),
         )
 
-    def surface(self, n: int, generator: torch.Generator) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """n random (canonical surface point, target colour, posed surface point) triples of this photo's person pixels."""
+    def surface(self, n: int, generator: torch.Generator) -> SurfaceSample:
+        """n random surface points of this photo's person pixels."""
         i = torch.randint(0, len(self.surface_points), (n,), generator=generator)
-        return (torch.as_tensor(self.surface_points[i.numpy()]), self.surface_rgb[i].float() / 255.0,
-                torch.as_tensor(self.surface_posed[i.numpy()]))
+        k = i.numpy()
+        return SurfaceSample(torch.as_tensor(self.surface_points[k]), self.surface_rgb[i].float() / 255.0,
+                             torch.as_tensor(self.surface_posed[k]), self.surface_face[k], self.surface_bary[k])
 
     def colour_at(self, pixels: torch.Tensor) -> torch.Tensor:
         """The photo's colours (N, 3) at pixel coordinates (N, 2) (x, y; bilinear, differentiable in them)."""
@@ -153,7 +168,7 @@ class PhotoSource:
 
     def nbytes(self) -> int:
         arrays = (self.near, self.far, self.label, self.person_idx, self.background_idx, self.posed, self.space.forward,
-                  self.space.posed.ring, self.surface_points, self.surface_posed)
+                  self.space.posed.ring, self.surface_points, self.surface_posed, self.surface_face, self.surface_bary)
         return int(sum(a.nbytes for a in arrays) + self.space.posed.tri.numel() * 4 + self.image.numel()
                    + self.surface_rgb.numel() + self.space.posed.tree.size * 64)
 

@@ -134,7 +134,7 @@ class BoothAvatar:
         self.sds_field = self.field  # what SDS renders (a region edit renders the field only inside its region)
         self.optimizer = make_optimizer(self.field, 1.0, 1.0)  # rates set per step from the schedule
         if album is not None:
-            for group in album.params.param_groups():  # the photos' colour transforms and camera corrections
+            for group in album.params.param_groups():  # the photos' colour transforms, camera and pose corrections
                 self.optimizer.add_param_group(group)
         self.gen = torch.Generator().manual_seed(cfg.train.seed)
         self.sampler = CameraSampler(body, cfg.camera)
@@ -223,7 +223,7 @@ class BoothAvatar:
                                      + cfg.album.opacity_weight * terms["opacity"]
                                      + cfg.album.surface_weight * terms.get("surface", 0.0)
                                      + cfg.album.prior_weight * terms.get("prior", 0.0)
-                                     + terms.get("appearance", 0.0) + terms.get("camera", 0.0))
+                                     + terms.get("appearance", 0.0) + terms.get("camera", 0.0) + terms.get("pose", 0.0))
             row.update({k: v.detach() for k, v in terms.items()})
         return loss, row
 

@@ -64,7 +64,8 @@ class FitRig:
 
     num_params = 3 * len(FIT_JOINTS)
 
-    def __init__(self, model: BodyModel, body: Body, names: list[str], shape_step: float, vertex_idx: np.ndarray):
+    def __init__(self, model: BodyModel | None, body: Body, names: list[str], shape_step: float, vertex_idx: np.ndarray):
+        """`model` builds the shape linearisation's neighbours: only needed with shape `names`."""
         self.body, self.names = body, names
         fit_idx = [body.joint_index(n) for n in FIT_JOINTS]
         keep = set(fit_idx)
@@ -145,18 +146,27 @@ class FitRig:
         wrong = torch.where(self.is_elbow, torch.relu(-front - slack), torch.relu(front - slack) + torch.relu(side.abs() - slack))
         return over.square().sum((1, 2)) + wrong.square().sum(1)
 
-    def posed(self, params: torch.Tensor, delta: torch.Tensor | None = None, with_vertices: bool = True):
-        """Pose parameters (B, num_params) -> (keypoints (B, 18, 3), vertices (B, Nv, 3) or None)."""
-        verts, heads, kp, _ = self.canonical(delta)
+    def joint_transforms(self, params: torch.Tensor, delta: torch.Tensor | None = None) -> torch.Tensor:
+        """Pose parameters (B, num_params) -> the kept joints' canonical -> posed transforms (B, len(sub), 4, 4)."""
+        heads = self.canonical(delta)[1]
         B = params.shape[0]
         rot = torch.zeros(B, len(self.sub), 3, dtype=params.dtype).index_copy(1, self.fit_slots, params.view(B, -1, 3))
-        G = kin.forward_kinematics(rot, torch.zeros(B, 3, dtype=params.dtype), heads, self.parents)
+        return kin.forward_kinematics(rot, torch.zeros(B, 3, dtype=params.dtype), heads, self.parents)
+
+    def posed(self, params: torch.Tensor, delta: torch.Tensor | None = None, with_vertices: bool = True):
+        """Pose parameters (B, num_params) -> (keypoints (B, 18, 3), vertices (B, Nv, 3) or None)."""
+        verts, _, kp, _ = self.canonical(delta)
+        G = self.joint_transforms(params, delta)
         T_kp = torch.einsum("kj,bjmn->bkmn", self.A_kp, G)
         kp_posed = (T_kp[..., :3, :3] @ kp[None, ..., None])[..., 0] + T_kp[..., :3, 3]
         if not with_vertices:
             return kp_posed, None
         T_v = torch.einsum("vj,bjmn->bvmn", self.A_v, G)
         return kp_posed, (T_v[..., :3, :3] @ verts[None, ..., None])[..., 0] + T_v[..., :3, 3]
+
+    def params_of(self, pose: Pose) -> torch.Tensor:
+        """A pose's fitted joints' rotations as pose parameters (num_params,); the other joints' are not representable."""
+        return pose.rotvecs[[self.body.joint_index(n) for n in FIT_JOINTS]].reshape(-1).double()
 
     def to_pose(self, params: np.ndarray | torch.Tensor) -> Pose:
         rot = torch.zeros(self.body.num_joints, 3)

@@ -106,6 +106,8 @@ class Mapping:
     inverse: np.ndarray  # (N, 3, 4) float32 posed -> canonical (identity where not valid)
     valid: np.ndarray  # (N,) bool: within max_distance of the posed surface (and round-trip consistent)
     distance: np.ndarray  # (N,) distance to the posed surface (inf when far beyond max_distance)
+    face: np.ndarray  # (N,) the nearest posed triangle (-1 when far beyond max_distance)
+    bary: np.ndarray  # (N, 3) the nearest point's barycentrics in it
 
     def apply(self, points):
         """Apply the maps to the posed points (numpy or torch, differentiable in torch)."""
@@ -182,4 +184,4 @@ class PosedSpace:
                 canon = np.einsum("nij,nj->ni", inverse[idx, :, :3], points[idx]) + inverse[idx, :, 3]
                 back = self.skin(canon)
                 valid[idx] = np.linalg.norm(back - points[idx], axis=1) <= self.round_trip_tolerance
-        return Mapping(inverse, valid, dist)
+        return Mapping(inverse, valid, dist, face, bary)

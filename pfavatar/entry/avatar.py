@@ -82,8 +82,8 @@ def evaluate(tmp: Path, views: list[dict], cams, avatar: Avatar, inits: dict, gt
     the views and untextured bodies against the GT views, and the held-out photos."""
     evaluation, gts = {}, None
     src, synthetic = Path(args.avatar), Path(args.album).parent
-    refined = [r for r in json.loads((src / "photo_params.json").read_text()) if "w2c" in r]
-    if cfg.evaluate and refined and (synthetic / "gt" / "photos.json").is_file():  # the fit once BoothAvatar refined its cameras
+    refined = [r for r in json.loads((src / "photo_params.json").read_text()) if "w2c" in r or "pose" in r]
+    if cfg.evaluate and refined and (synthetic / "gt" / "photos.json").is_file():  # the fit once BoothAvatar refined its cameras and poses
         fit = json.loads((Path(args.bodyfit) / "fit.json").read_text())
         evaluation["fit_refined"] = fit_accuracy(refined_fit(fit, refined), synthetic)
     if gt_folder is not None:

@@ -3,7 +3,7 @@
 One row per subject from what the workflow already wrote under results/: the avatar's and
 the body-only baseline's scores (avatar/<s>/evaluation.json: on the GT views, and `holdout_*`
 on the album photos BoothAvatar never trained on, inside their person masks; `refined_*`: the fit
-after BoothAvatar refined its cameras), the album fit's accuracy
+after BoothAvatar refined its cameras and poses), the album fit's accuracy
 against the synthetic ground truth (bodyfit/<s>/fit_accuracy.json) and Snakemake's
 benchmark files (benchmarks/<rule>/<s>.tsv, column `s`). A figure that is missing is None
 ("n/a" in the tables), never a guess: a stage time with no benchmark file, a total with a

@@ -156,8 +156,16 @@ def fit_accuracy(fit: dict, album_dir: Path) -> dict:
 
 
 def refined_fit(fit: dict, photo_params: list[dict]) -> dict:
-    """`fit` (fit.json) with the cameras BoothAvatar refined (boothavatar's photo_params.json rows
-    with a `w2c`) in place of the fitted ones: to score the fit after refinement."""
-    w2c = {r["id"]: r["w2c"] for r in photo_params if "w2c" in r}
-    photos = [{**p, "camera": {**p["camera"], "w2c": w2c[p["id"]]}} if p["id"] in w2c else p for p in fit["photos"]]
+    """`fit` (fit.json) with the cameras and poses BoothAvatar refined (boothavatar's
+    photo_params.json rows with a `w2c`, a `pose`) in place of the fitted ones: to score the fit
+    after refinement."""
+    rows = {r["id"]: r for r in photo_params}
+    photos = []
+    for p in fit["photos"]:
+        r = rows.get(p["id"], {})
+        if "w2c" in r:
+            p = {**p, "camera": {**p["camera"], "w2c": r["w2c"]}}
+        if "pose" in r:
+            p = {**p, "pose": r["pose"]}
+        photos.append(p)
     return {**fit, "photos": photos}

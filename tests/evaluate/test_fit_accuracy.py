@@ -106,3 +106,19 @@ def test_seen_error_ignores_what_the_photo_does_not_show(album, tmp_path):
     bent["lowerarm01.L"] = (np.array(bent.get("lowerarm01.L", [0.0, 0.0, 0.0])) + [0.0, 0.0, math.radians(60)]).tolist()
     row = fit_accuracy(fit, copy)["photos"][0]
     assert row["pa_mpjpe_mm"] > 5.0 and row["pa_mpjpe_seen_mm"] < 0.5 * row["pa_mpjpe_mm"]
+
+
+def test_the_refined_fit_scores_what_boothavatar_refined(album, truth):
+    """photo_params.json rows put their refined camera and pose in place of the fitted ones; a
+    photo without a refined row keeps its fit."""
+    from pfavatar.evaluate.fit_accuracy import refined_fit
+
+    fit = ground_truth_fit(album, IDS)
+    bent = {**fit["photos"][0]["pose"], "rotvecs": {**fit["photos"][0]["pose"]["rotvecs"], "lowerarm01.L": [0.0, 0.0, math.radians(60)]}}
+    w2c = np.array(fit["photos"][1]["camera"]["w2c"])
+    w2c[:3] = _rot([0.0, 0.0, 1.0], 10.0) @ w2c[:3]
+    refined = refined_fit(fit, [{"id": "img_0001", "pose": bent}, {"id": "img_0002", "w2c": w2c.tolist()}])
+    rows = {r["id"]: r for r in fit_accuracy(refined, album)["photos"]}
+    assert rows["img_0001"]["pa_mpjpe_mm"] > 5.0 and rows["img_0001"]["rotation_error_deg"] < 0.1
+    assert rows["img_0002"]["rotation_error_deg"] == pytest.approx(10.0, abs=0.05) and rows["img_0002"]["pa_mpjpe_mm"] < 1e-2
+    assert refined_fit(fit, []) == fit
