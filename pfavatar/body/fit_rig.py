@@ -34,6 +34,7 @@ FIT_JOINTS = (
     "r_collar", "r_shoulder", "r_elbow", "r_wrist", "l_hip", "l_knee", "l_ankle", "r_hip", "r_knee", "r_ankle",
 )
 HINGES = tuple(n for n in FIT_JOINTS if n.endswith(("elbow", "knee")))
+SPINE = ("spine1", "spine2", "spine3")  # between the pelvis (the camera's rotation) and the chest
 BALLS = tuple(n for n in FIT_JOINTS if n not in HINGES)
 
 
@@ -79,6 +80,7 @@ class FitRig:
         self.fit_slots = torch.tensor([remap[j] for j in fit_idx])
         self.ball_slots = torch.tensor([FIT_JOINTS.index(n) for n in BALLS])
         self.hinge_slots = torch.tensor([FIT_JOINTS.index(n) for n in HINGES])
+        self.spine_slots = torch.tensor([FIT_JOINTS.index(n) for n in SPINE])
         boxes = [ball_box(n) for n in BALLS]
         self.lo = torch.tensor(np.stack([b[0] for b in boxes]), dtype=torch.float64)
         self.hi = torch.tensor(np.stack([b[1] for b in boxes]), dtype=torch.float64)
@@ -152,6 +154,11 @@ class FitRig:
         B = params.shape[0]
         rot = torch.zeros(B, len(self.sub), 3, dtype=params.dtype).index_copy(1, self.fit_slots, params.view(B, -1, 3))
         return kin.forward_kinematics(rot, torch.zeros(B, 3, dtype=params.dtype), heads, self.parents)
+
+    def spine_twist(self, params: torch.Tensor) -> torch.Tensor:
+        """(B,) the chest's turn against the pelvis about the vertical (radians; to first order, the
+        spine joints' vertical rotation-vector components summed)."""
+        return params.view(params.shape[0], -1, 3)[:, self.spine_slots, 1].sum(1)
 
     def posed(self, params: torch.Tensor, delta: torch.Tensor | None = None, with_vertices: bool = True):
         """Pose parameters (B, num_params) -> (keypoints (B, 18, 3), vertices (B, Nv, 3) or None)."""

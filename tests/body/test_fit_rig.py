@@ -3,6 +3,7 @@
 import math
 
 import numpy as np
+import pytest
 import torch
 
 from pfavatar.body.anny_model import AnnyModel
@@ -33,3 +34,22 @@ def test_anatomical_poses_are_free_and_backward_elbows_and_forward_knees_are_not
     assert float(rig.limit_excess(params_of(body, twisted), math.radians(10))) > 0.3
     sideways_elbow = body.make_pose({"l_elbow": [0, 0, 0.8]})  # a hand on the hip: the upper arm's twist, allowed
     assert float(rig.limit_excess(params_of(body, sideways_elbow), math.radians(10))) < 1e-6
+
+
+def test_the_twist_prior_prices_the_chest_turned_against_the_pelvis():
+    """A stride seen at an angle fits as well by a pelvis turned under a counter-turned chest; the
+    twist prior charges that turn, however the spine joints share it, and nothing else."""
+    from pfavatar.body.fit import FitConfig, _pose_terms
+
+    rig, body = rig_and_body()
+    turn = math.radians(30)
+    spread = params_of(body, body.make_pose({n: [0, turn / 3, 0] for n in ("spine1", "spine2", "spine3")}))
+    one = params_of(body, body.make_pose({"spine2": [0, turn, 0]}))
+    stride = params_of(body, body.make_pose({"l_hip": [math.radians(-25), 0, 0], "r_hip": [math.radians(25), 0, 0]}))
+    for p in (spread, one):
+        assert float(rig.spine_twist(p)) == pytest.approx(turn, rel=1e-6)
+    assert float(rig.spine_twist(stride)) == 0.0
+    plain, priced = FitConfig(), FitConfig(twist_prior=0.01)
+    extra = _pose_terms(rig, spread, priced) - _pose_terms(rig, spread, plain)
+    assert float(extra) == pytest.approx(0.01 * turn**2, rel=1e-6)
+    assert float(_pose_terms(rig, stride, priced) - _pose_terms(rig, stride, plain)) == 0.0
