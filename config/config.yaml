@@ -329,7 +329,7 @@ bodyfit:                    # the album body fit (rule bodyfit -> bodyfit/<subje
   pose_prior: 0.02      # weight of the pose prior towards the canonical pose
   joint_limit_weight: 10.0  # weight of a pose's excess over human anatomy: ball joints outside their ranges, elbows bent backward, knees forward or sideways (0 = no limits)
   joint_limit_margin_deg: 10.0  # how far past those ranges a joint goes for free (degrees)
-  twist_prior: 0.0       # weight of the squared turn of the chest against the pelvis (radians, about the vertical): without it a stride seen at an angle fits as well by a turned pelvis under a counter-turned chest
+  twist_prior: 0.001     # weight of the squared turn of the chest against the pelvis (radians, about the vertical): without it a stride seen at an angle fits as well by a turned pelvis under a counter-turned chest
   shape_prior: 0.02     # weight of the squared distance of the shape from its starting value
   silhouette_weight: 1.0  # weight of the silhouette chamfer relative to the keypoint term
   silhouette_vertices: 2500  # body vertices projected for the silhouette term

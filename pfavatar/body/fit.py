@@ -76,7 +76,7 @@ class FitConfig:
     pose_prior: NonNegative = 0.02  # weight of the squared pose-parameter prior
     joint_limit_weight: NonNegative = 10.0  # weight of the squared excess (radians) of a joint over its anatomical range (0 = no limits)
     joint_limit_margin_deg: NonNegative = 10.0  # how far past the anatomical ranges a joint may go for free (degrees)
-    twist_prior: NonNegative = 0.0  # weight of the squared turn of the chest against the pelvis (radians, about the vertical): without it a stride seen at an angle fits as well by a turned pelvis
+    twist_prior: NonNegative = 0.001  # weight of the squared turn of the chest against the pelvis (radians, about the vertical): without it a stride seen at an angle fits as well by a turned pelvis
     shape_prior: NonNegative = 0.02  # weight of the squared distance of the shape from its configured value
     silhouette_weight: NonNegative = 1.0  # weight of the silhouette chamfer relative to the keypoint term
     silhouette_vertices: Annotated[int, Ge(100)] = 2500  # body vertices projected for the silhouette term

@@ -49,7 +49,7 @@ def test_the_twist_prior_prices_the_chest_turned_against_the_pelvis():
     for p in (spread, one):
         assert float(rig.spine_twist(p)) == pytest.approx(turn, rel=1e-6)
     assert float(rig.spine_twist(stride)) == 0.0
-    plain, priced = FitConfig(), FitConfig(twist_prior=0.01)
+    plain, priced = FitConfig(twist_prior=0.0), FitConfig(twist_prior=0.01)
     extra = _pose_terms(rig, spread, priced) - _pose_terms(rig, spread, plain)
     assert float(extra) == pytest.approx(0.01 * turn**2, rel=1e-6)
     assert float(_pose_terms(rig, stride, priced) - _pose_terms(rig, stride, plain)) == 0.0
