@@ -21,7 +21,9 @@ between facing hypotheses by the album's colours in `pfavatar.body.fit_facing`.
 Cameras use the photo's focal length when known (EXIF), else `fov_deg`. Absolute size is not
 observable (a taller body farther away projects the same), so the shape starts from, and is
 pulled towards, a typical adult of the subject's class word (`BodyModel.typical_shape`) over
-any shape the user configured; shape steps are taken in metres of mean vertex motion, since
+any shape the user configured, and its stature is held: at `height_m` when the person gives
+it, else at that typical adult's (left free, it drifts: on synth5 it settled up to 23 % short,
+fitting the photos as well as the right one and rendering wrong); shape steps are taken in metres of mean vertex motion, since
 the parameters differ a hundredfold in effect.
 """
 
@@ -58,8 +60,9 @@ class FitConfig:
     """Album body fit: shared shape + per-photo pose and camera."""
 
     source: Literal["fitted", "ground_truth"] = "fitted"  # ground_truth: a synthetic album's true poses/cameras/shape (the oracle)
-    height_m: Annotated[float, Interval(ge=0, le=2.6)] = 0.0  # the person's stature, crown to sole (m), held by the fit; 0 = unknown (fitted). Set by subjects.<s>.height_m
+    height_m: Annotated[float, Interval(ge=0, le=2.6)] = 0.0  # the person's stature, crown to sole (m), held by the fit; 0 = unknown (see unknown_stature). Set by subjects.<s>.height_m
     given: Literal["nothing", "stature", "shape"] = "nothing"  # what a synthetic album's ground truth gives a fitted run: its stature as typed (to the cm), or its whole body shape
+    unknown_stature: Literal["typical", "fitted"] = "typical"  # without height_m: hold the stature of the typical adult of the class word (photos cannot show absolute size), or let the fit move it
     fov_deg: Annotated[float, Interval(gt=5, lt=150)] = 50.0  # vertical field of view assumed when a photo gives no focal length (degrees)
     yaw_starts: Count = 4  # facing hypotheses per photo (evenly spaced)
     mirror_hypotheses: bool = True  # also try each photo's keypoints with left and right swapped (detectors often swap them on back views)
@@ -137,6 +140,7 @@ def fit_album(model: BodyModel, shape: dict[str, float], canonical: CanonicalPos
     if cfg.height_m:
         body = hold_stature(model, body, cfg.height_m)
     names = [n for n in model.shape_names() if n in body.shape] if cfg.fit_shape and cfg.refine_rounds else []
+    held = cfg.height_m or (body.stature if cfg.unknown_stature == "typical" and names else 0.0)
     rng = np.random.default_rng(cfg.seed)
     vidx = np.sort(rng.choice(len(body.vertices), min(cfg.silhouette_vertices, len(body.vertices)), replace=False))
     rig = FitRig(model, body, names, cfg.shape_step, vidx)
@@ -156,12 +160,12 @@ def fit_album(model: BodyModel, shape: dict[str, float], canonical: CanonicalPos
                                  cfg.max_colour_disagreement, cfg.mask_resolution)
         batch = hyp.select(torch.arange(N) * H + best)
         sils = Silhouettes([p.mask for p in sel], [(p.width, p.height) for p in sel], cfg.mask_resolution, cfg.contour_points, rng)
-        body, rig = _refine(model, body, rig, names, batch, sils, cfg)
+        body, rig = _refine(model, body, rig, names, batch, sils, held, cfg)
         fits = _report(rig, sel, batch, best, ruled, cfg)
         _judge(body, sel, fits, cfg)
         for i, fit in zip(usable, fits):
             out[i] = fit
-    return AlbumFit(body, out, stature=stature_record(body, cfg.height_m))
+    return AlbumFit(body, out, stature=stature_record(body, cfg.height_m, held))
 
 
 def _hypotheses(rig: FitRig, photos: list[PhotoInput], cfg: FitConfig) -> _Batch:
@@ -217,9 +221,9 @@ def _fit_keypoints(rig: FitRig, b: _Batch, cfg: FitConfig) -> torch.Tensor:
 
 
 def _refine(model: BodyModel, body: Body, rig: FitRig, names: list[str], b: _Batch, sils: Silhouettes,
-            cfg: FitConfig) -> tuple[Body, FitRig]:
+            held: float, cfg: FitConfig) -> tuple[Body, FitRig]:
     """Stage 3: rounds of camera + pose + shared shape on keypoints and silhouettes; returns the
-    refined body (its stature held when given) and a rig of it."""
+    refined body (its stature held at `held` m unless 0) and a rig of it."""
     shape = dict(body.shape)
     prior_centre = torch.tensor([shape[n] for n in names], dtype=torch.float64)  # the starting shape is the prior
     lo = torch.tensor([model.shape_range(n)[0] for n in names], dtype=torch.float64)
@@ -238,8 +242,8 @@ def _refine(model: BodyModel, body: Body, rig: FitRig, names: list[str], b: _Bat
         def loss() -> torch.Tensor:
             v = value()
             total = _refine_loss(rig, b, sils, v - base if names else None, cfg)
-            if cfg.height_m and names:
-                total = total + N * ((rig.stature(v - base) - cfg.height_m) / STATURE_SCALE).square()
+            if held and names:
+                total = total + N * ((rig.stature(v - base) - held) / STATURE_SCALE).square()
             return total + N * cfg.shape_prior * (v - prior_centre).square().sum()
 
         _adam([b.drot, b.trans, b.pose], cfg.lr * 0.5, cfg.refine_iters, loss, extra=([z], cfg.shape_lr))
@@ -249,8 +253,8 @@ def _refine(model: BodyModel, body: Body, rig: FitRig, names: list[str], b: _Bat
         b.settle()
     if names:
         body = model.build(shape, body.canonical_pose)
-        if cfg.height_m:
-            body = hold_stature(model, body, cfg.height_m)
+        if held:
+            body = hold_stature(model, body, held)
         rig = FitRig(model, body, [], cfg.shape_step, rig.vidx.numpy())
     return body, rig
 

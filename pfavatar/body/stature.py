@@ -34,10 +34,12 @@ def hold_stature(model: BodyModel, body: Body, height_m: float, tolerance: float
         log.warning("a stature of %.3f m is out of the body model's reach: the closest is %.3f m (%s = %.3f)",
                     height_m, best.stature, name, best.shape[name])
     else:
-        log.info("stature held at %.4f m (given %.3f m): %s = %.4f", best.stature, height_m, name, best.shape[name])
+        log.info("stature held at %.4f m (target %.3f m): %s = %.4f", best.stature, height_m, name, best.shape[name])
     return best
 
 
-def stature_record(body: Body, height_m: float) -> dict:
-    """fit.json's `stature` block: the body's stature and whether it was given (0 = not)."""
-    return {"value_m": round(body.stature, 4), "given_m": height_m or None, "source": "given" if height_m else "fitted"}
+def stature_record(body: Body, height_m: float, held_m: float = 0.0) -> dict:
+    """fit.json's `stature` block: the body's stature and where it came from: given (`height_m`),
+    held at the class's typical adult (`held_m` without `height_m`), or fitted (neither)."""
+    source = "given" if height_m else "typical" if held_m else "fitted"
+    return {"value_m": round(body.stature, 4), "given_m": height_m or None, "source": source}

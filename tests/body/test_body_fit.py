@@ -16,10 +16,9 @@ from pfavatar.evaluate.fit_accuracy import photo_errors, shape_vertex_error_mm
 FAST = FitConfig(global_iters=40, pose_iters=100, refine_iters=60, refine_rounds=1)
 
 
-@pytest.fixture(scope="module")
-def scene():
-    model = AnnyModel()
-    true = model.build({**model.typical_shape("woman"), "height": 0.3, "proportions": 0.65})
+def album(model: AnnyModel, shape: dict):
+    """Three photos (keypoints and masks) of the woman with `shape` over the typical one."""
+    true = model.build({**model.typical_shape("woman"), **shape})
     poses = [
         true.make_pose({"l_shoulder": [0, 0, -0.5], "r_elbow": [0, 0, 0.8], "r_hip": [-0.3, 0, 0]}),
         true.make_pose({"l_knee": [0.6, 0, 0], "l_hip": [-0.4, 0, 0], "r_shoulder": [0, 0, 0.4]}),
@@ -31,7 +30,13 @@ def scene():
         posed = true.pose(pose)
         kp = project_keypoints(true, cam, posed).body
         photos.append(PhotoInput(f"p{i}", np.asarray(kp, np.float64), 192, 256, silhouette(true, pose, cam).astype(np.float32)))
-    return model, true, poses, cams, photos
+    return true, poses, cams, photos
+
+
+@pytest.fixture(scope="module")
+def scene():
+    model = AnnyModel()
+    return model, *album(model, {"height": 0.3, "proportions": 0.65})
 
 
 def test_fit_recovers_pose_camera_and_silhouette(scene):
@@ -95,5 +100,21 @@ def test_given_stature_is_held_while_the_shape_is_fitted(scene):
     moved = [n for n in given.body.shape if n != "height" and abs(given.body.shape[n] - start.get(n, 0.5)) > 1e-3]
     assert moved, "only the stature parameter changed: the shape was not fitted"
     assert given.stature == {"value_m": round(given.body.stature, 4), "given_m": round(true.stature, 2), "source": "given"}
-    assert blind.stature["source"] == "fitted" and blind.stature["given_m"] is None
+    assert blind.stature["source"] == "typical" and blind.stature["given_m"] is None
     assert shape_vertex_error_mm(given.body, true) < shape_vertex_error_mm(blind.body, true)
+
+
+def test_an_unknown_stature_is_held_at_the_typical_adults():
+    """Without a typed height the photos cannot fix the scale: the fit keeps the typical woman's
+    stature while it fits the rest of the shape. A very tall, thin woman's photos, fitted with
+    no shape prior, pull a free stature off the typical one; the held one stays within 2 mm."""
+    model = AnnyModel()
+    true, _, _, photos = album(model, {"height": 0.9, "weight": 0.2, "proportions": 0.3})
+    loose = replace(FAST, shape_prior=0.0, shape_lr=0.01)
+    typical = model.build(model.typical_shape("woman"), true.canonical_pose)
+    held = fit_album(model, {}, true.canonical_pose, photos, loose, class_word="woman")
+    free = fit_album(model, {}, true.canonical_pose, photos, replace(loose, unknown_stature="fitted"), class_word="woman")
+    assert abs(free.body.stature - typical.stature) > 0.005, (free.body.stature, typical.stature)
+    assert abs(held.body.stature - typical.stature) < 0.002, (held.body.stature, typical.stature)
+    assert abs(held.body.shape["weight"] - typical.shape.get("weight", 0.5)) > 0.1  # the rest of the shape was fitted
+    assert (held.stature["source"], free.stature["source"]) == ("typical", "fitted")
