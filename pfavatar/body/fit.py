@@ -22,8 +22,8 @@ Cameras use the photo's focal length when known (EXIF), else `fov_deg`. Absolute
 observable (a taller body farther away projects the same), so the shape starts from, and is
 pulled towards, a typical adult of the subject's class word (`BodyModel.typical_shape`) over
 any shape the user configured, and its stature is held: at `height_m` when the person gives
-it, else at that typical adult's (left free, it drifts: on synth5 it settled up to 23 % short,
-fitting the photos as well as the right one and rendering wrong); shape steps are taken in metres of mean vertex motion, since
+it, else at that typical adult's (the photos cannot move it honestly, so the fit does not let
+their noise do it: `fit.json` then says the stature was assumed, not measured); shape steps are taken in metres of mean vertex motion, since
 the parameters differ a hundredfold in effect.
 """
 
