@@ -31,6 +31,7 @@ from pfavatar.avatar.photo_params import AppearanceConfig, PhotoParams, RefineCo
 from pfavatar.avatar.photo_rays import PERSON, PhotoSource, RayBatch, composite_rays
 from pfavatar.body.coverage import MAX_SIDE, redundant_photos
 from pfavatar.body.album_fit import AlbumFit
+from pfavatar.body.outfit_regions import limb_labels
 from pfavatar.body.model import Body, Pose
 from pfavatar.body.posed_space import PosedSpace
 from pfavatar.config import Count, NonNegative, NonNegativeInt, Positive
@@ -48,6 +49,7 @@ class AlbumConfig:
     samples_per_ray: Annotated[int, Ge(2)] = 48  # stratified samples along each ray, over the stretch where it passes near the posed body
     max_distance: Positive = 0.04  # samples farther than this from the posed body's surface are empty (m)
     dilate_px: NonNegativeInt = 2  # outside-mask pixels this close to the fitted body's silhouette are "unknown" (occluders)
+    edge_margin: NonNegative = 0.0  # person pixels this close (m) to a seam of the fitted body (two limbs meeting, one part over another) teach the silhouette but no colour (0 = every pixel's colour)
     round_trip_tolerance: Positive = 0.02  # drop samples whose canonical point does not skin back within this (m)
     rays_per_step: Count = 1024  # photo rays rendered per training step
     photos_per_step: Count = 4  # photos a step's rays are drawn from (a step costs the same for any album size)
@@ -111,6 +113,7 @@ class AlbumTerm:
         body = fit.body
         photos = [s for s in data["samples"] if s.get("kind", "photo") == "photo"]
         held = set(holdout_ids(fit, [s for s in photos if s["id"] in fits and fits[s["id"]].used], results_root, cfg.holdout))
+        face_limbs = limb_labels(body).numpy()[body.faces[:, 0]] if cfg.edge_margin > 0 else None
         entries, report = [], []
         for s in photos:
             row = {"id": s["id"], "used": False}
@@ -129,7 +132,7 @@ class AlbumTerm:
             image = read_image(results_root / s["image"], "rgb", (W, H))
             mask = read_image(results_root / s["mask"], "gray", (W, H))
             space = PosedSpace.of(body, pf.pose, cfg.max_distance, cfg.round_trip_tolerance)
-            src = PhotoSource(image, mask, pf.camera.resized(W, H), space, cfg.dilate_px)
+            src = PhotoSource(image, mask, pf.camera.resized(W, H), space, cfg.dilate_px, cfg.edge_margin, face_limbs)
             if not len(src.person_idx):
                 row["reason"] = "no person pixel near the fitted body"
                 report.append(row)
@@ -161,7 +164,7 @@ class AlbumTerm:
                                   for pool, n in pools if n > 0])
             parts.append(src.rays(idx, cfg.samples_per_ray, generator, warp=self.params.warp(i), pose=self.params.pose_warp(i)))
             photo.append(torch.full((len(idx),), i, dtype=torch.long))
-        batch = RayBatch(*(torch.cat([getattr(p, f) for p in parts]) for f in ("points", "valid", "deltas", "rgb", "label", "posed")))
+        batch = RayBatch(*(torch.cat([getattr(p, f) for p in parts]) for f in ("points", "valid", "deltas", "rgb", "label", "posed", "trusted")))
         return batch, torch.cat(photo)
 
     def _colour(self, diff: torch.Tensor) -> torch.Tensor:
@@ -214,8 +217,9 @@ class AlbumTerm:
         color = self.params.colour(photo.to(dev), color, alpha)
         bg = torch.rand(1, 3, generator=generator).to(dev)
         person = b.label == PERSON
+        coloured = person & b.trusted
         over = color + (1 - alpha[:, None]) * bg
-        photometric = self._colour(over - b.rgb.to(dev))[person].mean() if person.any() else alpha.sum() * 0
+        photometric = self._colour(over - b.rgb.to(dev))[coloured].mean() if coloured.any() else alpha.sum() * 0
         silhouette = ((alpha - person.float().to(dev)) ** 2).mean()
         a = alpha.clamp(1e-4, 1 - 1e-4)
         opacity = -(a * a.log() + (1 - a) * (1 - a).log()).mean()

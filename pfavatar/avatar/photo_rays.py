@@ -23,6 +23,11 @@ within `round_trip_tolerance` is dropped.
 Person pixels where the fitted body is the front-most surface also map exactly (rasterized
 barycentrics, no nearest-vertex step) to a canonical surface point: the album's colour at that
 point, a direct and cheap supervision of the field's colour at the surface.
+
+Colour where two limbs of the fitted body meet in the photo (an arm beside or over the trunk,
+one thigh over the other) is not trusted: there a few centimetres of pose or camera error hand
+a pixel to the wrong limb (a sleeve's stripes painted on the hip). Person pixels within
+`edge_margin` of such a seam still teach the silhouette, but no colour.
 """
 
 from __future__ import annotations
@@ -49,6 +54,7 @@ class RayBatch:
     rgb: torch.Tensor  # (R, 3) target colour
     label: torch.Tensor  # (R,) PERSON or BACKGROUND
     posed: torch.Tensor  # (R, S, 3) the samples' posed-space positions
+    trusted: torch.Tensor  # (R,) bool: the pixel's colour may teach the field's (away from the fitted body's depth edges)
 
 
 @dataclass
@@ -65,11 +71,14 @@ class SurfaceSample:
 class PhotoSource:
     """One fitted photo's pixel maps and posed body, ready to sample rays from."""
 
-    def __init__(self, image: np.ndarray, mask: np.ndarray, camera: Camera, space: PosedSpace, dilate_px: int):
+    def __init__(self, image: np.ndarray, mask: np.ndarray, camera: Camera, space: PosedSpace, dilate_px: int,
+                 edge_margin: float = 0.0, face_limbs: np.ndarray | None = None):
         """image HxWx3 in [0,1], mask HxW in [0,1] and camera all at the working resolution;
         `space`: the fitted posed body (its cut-off is the rays' `max_distance`). Person pixels
         where the fitted body is the front-most surface also get their exact canonical surface
-        point (`surface_points`)."""
+        point (`surface_points`); those within `edge_margin` (m, at the body's depth) of a seam
+        between two limbs (`face_limbs`: each face's limb, `limb_labels`) or a depth step of the
+        fitted body are not `trusted` for colour and have none."""
         H, W = mask.shape
         max_distance = space.max_distance
         self.camera, self.space = camera, space
@@ -107,7 +116,10 @@ class PhotoSource:
         self.silhouette = sil > 0
         faces = space.faces
         frags = rasterize(camera, torch.as_tensor(self.posed, dtype=torch.float32), torch.as_tensor(faces))
-        hit = (frags.face.numpy().reshape(-1) >= 0) & (self.label == PERSON)
+        limbs = np.zeros(len(faces), np.int64) if face_limbs is None else face_limbs
+        radius = int(np.ceil(edge_margin * f / max(z, 1e-3))) if edge_margin > 0 else -1
+        self.trusted = ~seams(frags.face.numpy(), frags.depth.numpy(), limbs, radius).reshape(-1)
+        hit = (frags.face.numpy().reshape(-1) >= 0) & (self.label == PERSON) & self.trusted
         self.surface_face = frags.face.numpy().reshape(-1)[hit].astype(np.int32)  # the posed triangle each one lies on
         self.surface_bary = frags.bary.numpy().reshape(-1, 3)[hit].astype(np.float32)
         tri, bary = faces[self.surface_face], self.surface_bary
@@ -148,6 +160,7 @@ class PhotoSource:
             rgb=self.image[torch.as_tensor(idx)].float() / 255.0,
             label=torch.as_tensor(self.label[idx], dtype=torch.int8),
             posed=pts.detach().reshape(len(idx), samples, 3),
+            trusted=torch.as_tensor(self.trusted[idx]),
         )
 
     def surface(self, n: int, generator: torch.Generator) -> SurfaceSample:
@@ -167,10 +180,33 @@ class PhotoSource:
         return out[0, :, 0].T
 
     def nbytes(self) -> int:
-        arrays = (self.near, self.far, self.label, self.person_idx, self.background_idx, self.posed, self.space.forward,
+        arrays = (self.near, self.far, self.label, self.trusted, self.person_idx, self.background_idx, self.posed, self.space.forward,
                   self.space.posed.ring, self.surface_points, self.surface_posed, self.surface_face, self.surface_bary)
         return int(sum(a.nbytes for a in arrays) + self.space.posed.tri.numel() * 4 + self.image.numel()
                    + self.surface_rgb.numel() + self.space.posed.tree.size * 64)
+
+
+def seams(face: np.ndarray, depth: np.ndarray, face_limbs: np.ndarray, radius: int, jump: float = 0.05,
+          limb_jump: float = 0.015) -> np.ndarray:
+    """(H, W) bool: pixels within `radius` px of a seam of a rendered body (`face` -1 and `depth` 0
+    where empty): neighbouring pixels whose depths step by more than `jump` m (one part in front
+    of another), or by more than `limb_jump` m between two limbs (an arm against the trunk; where
+    the surface runs on from trunk to arm at the shoulder, the depth does not step). Its
+    silhouette is no seam. A negative radius marks nothing."""
+    if radius < 0:
+        return np.zeros(depth.shape, bool)
+    on = face >= 0
+    k = np.ones((3, 3), np.uint8)
+    limb = np.where(on, face_limbs[np.maximum(face, 0)], -1).astype(np.float32)
+    big = np.float32(1e3)
+    lo_limb = cv2.erode(np.where(on, limb, big), k)  # neighbours' limbs, the empty ones left out
+    hi_limb = cv2.dilate(np.where(on, limb, -big), k)
+    d = depth.astype(np.float32)
+    step = cv2.dilate(np.where(on, d, -big), k) - cv2.erode(np.where(on, d, big), k)
+    edge = (on & (((hi_limb - lo_limb > 0.5) & (step > limb_jump)) | (step > jump))).astype(np.uint8)
+    if radius > 0:
+        edge = cv2.dilate(edge, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1)))
+    return edge > 0
 
 
 def composite_rays(sigma: torch.Tensor, rgb: torch.Tensor, deltas: torch.Tensor):

@@ -35,6 +35,16 @@ def _chain(parents: list[int], roots: list[int]) -> torch.Tensor:
     return inside
 
 
+def limb_labels(body) -> torch.Tensor:
+    """(V,) int: the limb each canonical vertex moves with (its dominant skinning joint's chain):
+    0 trunk and head, 1 left arm, 2 right arm, 3 left leg, 4 right leg."""
+    dominant = body.skin_indices.gather(1, body.skin_weights.argmax(dim=1, keepdim=True))[:, 0]
+    labels = torch.zeros(len(dominant), dtype=torch.long)
+    for i, root in enumerate(("l_shoulder", "r_shoulder", "l_hip", "r_hip"), start=1):
+        labels[_chain(body.parents, [body.joint_index(root)])[dominant]] = i
+    return labels
+
+
 def outfit_mask(body, region: str) -> torch.Tensor:
     """(V,) bool mask of an outfit region of `body`'s canonical mesh."""
     if region == "shoes":

@@ -65,3 +65,49 @@ def test_posed_to_canonical_round_trip_on_the_body(body):
     err = (back - b.posed[b.valid]).norm(dim=-1)
     assert float(err.median()) < 0.002 and float(torch.quantile(err, 0.99)) < 0.02
     assert src.mask_coverage > 0.95
+
+
+def test_seams_mark_one_limb_over_another_not_the_surface_running_on_or_the_silhouette():
+    """Colour is distrusted where a small fit error hands pixels to the wrong limb: an arm over the
+    trunk (a depth step) and an arm pressed against it (two limbs, a small step); not where the
+    surface runs on from trunk to arm at equal depth, and not along the silhouette."""
+    from pfavatar.avatar.photo_rays import seams
+
+    face = np.full((40, 60), -1)
+    depth = np.zeros((40, 60), np.float32)
+    face[5:35, 5:40], depth[5:35, 5:40] = 0, 3.0  # trunk (limb 0)
+    face[5:35, 40:50], depth[5:35, 40:50] = 1, 3.0  # limb 1 running on at the same depth (a shoulder)
+    face[10:30, 15:20], depth[10:30, 15:20] = 1, 2.85  # limb 1 in front of the trunk
+    face[10:30, 50:55], depth[10:30, 50:55] = 2, 3.03  # limb 2 pressed against limb 1
+    limbs = np.array([0, 1, 2])
+    marked = seams(face, depth, limbs, 2)
+    assert marked[20, 14] and marked[20, 21] and marked[20, 17]  # around and on the arm in front
+    assert marked[20, 50] and marked[20, 49]  # two limbs meeting with a step
+    assert not marked[20, 40] and not marked[20, 39]  # the surface running on
+    assert not marked[20, 5] and not marked[5, 30] and not marked[34, 30]  # the silhouette
+    assert not seams(face, depth, limbs, -1).any()
+
+
+def test_pixels_by_a_seam_teach_the_silhouette_but_no_colour():
+    """With an edge margin, the untrusted person pixels are still drawn as person rays (the
+    silhouette), carry trusted=False, and give no surface-colour point."""
+    from pfavatar.body.anny_model import AnnyModel
+    from pfavatar.body.outfit_regions import limb_labels
+
+    body = AnnyModel().build({})
+    pose = body.make_pose({"l_shoulder": [0.0, 0.0, 1.1], "l_elbow": [0.0, -1.4, 0.0]})  # the left forearm across the chest
+    cam = Camera.orbit(0, 5, 2.6, 45, 96, 128, target=(0, 0.9, 0))
+    frags = rasterize(cam, torch.as_tensor(np.asarray(body.pose(pose).vertices), dtype=torch.float32), torch.as_tensor(np.asarray(body.faces)))
+    mask = (frags.face.numpy() >= 0).astype(np.float32)
+    img = np.full((128, 96, 3), 0.5, np.float32)
+    space = PosedSpace.of(body, pose, 0.04, 0.02)
+    limbs = limb_labels(body).numpy()[np.asarray(body.faces)[:, 0]]
+    plain = PhotoSource(img, mask, cam, space, 1)
+    careful = PhotoSource(img, mask, cam, space, 1, 0.02, limbs)
+    assert plain.trusted.all()
+    untrusted = (~careful.trusted) & (careful.label == PERSON)
+    assert 0.02 < untrusted.sum() / (careful.label == PERSON).sum() < 0.5
+    assert np.array_equal(careful.person_idx, plain.person_idx)  # every person pixel still teaches the silhouette
+    assert len(careful.surface_points) == len(plain.surface_points) - int((untrusted & (frags.face.numpy().reshape(-1) >= 0)).sum())
+    batch = careful.rays(careful.person_idx, 4, torch.Generator().manual_seed(0))
+    assert np.array_equal(batch.trusted.numpy(), careful.trusted[careful.person_idx])
