@@ -313,7 +313,7 @@ bodyfit:                    # the album body fit (rule bodyfit -> bodyfit/<subje
   source: fitted        # fitted | ground_truth (a synthetic album's true poses, cameras and shape: the oracle; refused for real albums)
   height_m: 0.0         # the person's stature, crown to sole (m), held by the fit while the rest of the shape is fitted; 0 = unknown. Usually set as subjects.<s>.height_m
   given: nothing        # nothing | stature | shape: what a synthetic album's ground truth gives a fitted run (its stature to the cm, or its whole body shape); refused for real albums
-  unknown_stature: typical  # typical | fitted: without height_m the stature is held at the typical adult of the class word's (photos cannot show absolute size), or left to the fit
+  unknown_stature: fitted  # fitted | typical: without height_m the fit may move the stature from the typical adult of the class word's (it stays within millimetres), or holds it there
   fov_deg: 50.0         # vertical field of view assumed for the photos (degrees)
   yaw_starts: 4         # facing hypotheses tried per photo
   mirror_hypotheses: true  # also try each photo's keypoints with left and right swapped (detectors often swap them on back views)

@@ -21,9 +21,9 @@ between facing hypotheses by the album's colours in `pfavatar.body.fit_facing`.
 Cameras use the photo's focal length when known (EXIF), else `fov_deg`. Absolute size is not
 observable (a taller body farther away projects the same), so the shape starts from, and is
 pulled towards, a typical adult of the subject's class word (`BodyModel.typical_shape`) over
-any shape the user configured, and its stature is held: at `height_m` when the person gives
-it, else at that typical adult's (the photos cannot move it honestly, so the fit does not let
-their noise do it: `fit.json` then says the stature was assumed, not measured); shape steps are taken in metres of mean vertex motion, since
+any shape the user configured; a given `height_m` holds its stature (`unknown_stature: typical`
+holds the typical adult's instead: a free fit stays within millimetres of it anyway, and the
+hold's penalty changes the fit's path, which cost the demo 0.6 dB); shape steps are taken in metres of mean vertex motion, since
 the parameters differ a hundredfold in effect.
 """
 
@@ -62,7 +62,7 @@ class FitConfig:
     source: Literal["fitted", "ground_truth"] = "fitted"  # ground_truth: a synthetic album's true poses/cameras/shape (the oracle)
     height_m: Annotated[float, Interval(ge=0, le=2.6)] = 0.0  # the person's stature, crown to sole (m), held by the fit; 0 = unknown (see unknown_stature). Set by subjects.<s>.height_m
     given: Literal["nothing", "stature", "shape"] = "nothing"  # what a synthetic album's ground truth gives a fitted run: its stature as typed (to the cm), or its whole body shape
-    unknown_stature: Literal["typical", "fitted"] = "typical"  # without height_m: hold the stature of the typical adult of the class word (photos cannot show absolute size), or let the fit move it
+    unknown_stature: Literal["typical", "fitted"] = "fitted"  # without height_m: let the fit move the stature from the typical adult's (it stays within millimetres), or hold it there
     fov_deg: Annotated[float, Interval(gt=5, lt=150)] = 50.0  # vertical field of view assumed when a photo gives no focal length (degrees)
     yaw_starts: Count = 4  # facing hypotheses per photo (evenly spaced)
     mirror_hypotheses: bool = True  # also try each photo's keypoints with left and right swapped (detectors often swap them on back views)

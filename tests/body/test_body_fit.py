@@ -100,20 +100,20 @@ def test_given_stature_is_held_while_the_shape_is_fitted(scene):
     moved = [n for n in given.body.shape if n != "height" and abs(given.body.shape[n] - start.get(n, 0.5)) > 1e-3]
     assert moved, "only the stature parameter changed: the shape was not fitted"
     assert given.stature == {"value_m": round(given.body.stature, 4), "given_m": round(true.stature, 2), "source": "given"}
-    assert blind.stature["source"] == "typical" and blind.stature["given_m"] is None
+    assert blind.stature["source"] == "fitted" and blind.stature["given_m"] is None
     assert shape_vertex_error_mm(given.body, true) < shape_vertex_error_mm(blind.body, true)
 
 
 def test_an_unknown_stature_is_held_at_the_typical_adults():
-    """Without a typed height the photos cannot fix the scale: the fit keeps the typical woman's
-    stature while it fits the rest of the shape. A very tall, thin woman's photos, fitted with
+    """Without a typed height the photos cannot fix the scale: `unknown_stature: typical` keeps the
+    typical woman's stature while it fits the rest of the shape. A very tall, thin woman's photos, fitted with
     no shape prior, pull a free stature off the typical one; the held one stays within 2 mm."""
     model = AnnyModel()
     true, _, _, photos = album(model, {"height": 0.9, "weight": 0.2, "proportions": 0.3})
     loose = replace(FAST, shape_prior=0.0, shape_lr=0.01)
     typical = model.build(model.typical_shape("woman"), true.canonical_pose)
-    held = fit_album(model, {}, true.canonical_pose, photos, loose, class_word="woman")
-    free = fit_album(model, {}, true.canonical_pose, photos, replace(loose, unknown_stature="fitted"), class_word="woman")
+    held = fit_album(model, {}, true.canonical_pose, photos, replace(loose, unknown_stature="typical"), class_word="woman")
+    free = fit_album(model, {}, true.canonical_pose, photos, loose, class_word="woman")
     assert abs(free.body.stature - typical.stature) > 0.005, (free.body.stature, typical.stature)
     assert abs(held.body.stature - typical.stature) < 0.002, (held.body.stature, typical.stature)
     assert abs(held.body.shape["weight"] - typical.shape.get("weight", 0.5)) > 0.1  # the rest of the shape was fitted
