@@ -54,7 +54,7 @@ class RayBatch:
     rgb: torch.Tensor  # (R, 3) target colour
     label: torch.Tensor  # (R,) PERSON or BACKGROUND
     posed: torch.Tensor  # (R, S, 3) the samples' posed-space positions
-    trusted: torch.Tensor  # (R,) bool: the pixel's colour may teach the field's (away from the fitted body's depth edges)
+    trusted: torch.Tensor  # (R,) bool: the pixel's colour may teach the field's (away from the fitted body's seams)
 
 
 @dataclass

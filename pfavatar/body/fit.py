@@ -22,9 +22,9 @@ Cameras use the photo's focal length when known (EXIF), else `fov_deg`. Absolute
 observable (a taller body farther away projects the same), so the shape starts from, and is
 pulled towards, a typical adult of the subject's class word (`BodyModel.typical_shape`) over
 any shape the user configured; a given `height_m` holds its stature (`unknown_stature: typical`
-holds the typical adult's instead: a free fit stays within millimetres of it anyway, and the
-hold's penalty changes the fit's path, which cost the demo 0.6 dB); shape steps are taken in metres of mean vertex motion, since
-the parameters differ a hundredfold in effect.
+holds the typical adult's instead: a free fit stays within millimetres of it anyway, while the
+hold's penalty changes the path the rest of the fit takes). Shape steps are taken in metres of
+mean vertex motion, since the parameters differ a hundredfold in effect.
 """
 
 from __future__ import annotations

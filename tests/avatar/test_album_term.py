@@ -100,3 +100,27 @@ def test_held_out_photos_never_reach_the_album_terms(album, small_nerf, monkeypa
     assert {source_of.get(d) for d in drawn} == trained  # every draw from a trained photo's source
     assert len(term.params.colour_gain) == 3  # no colour transform for a held-out photo
 
+
+
+def test_pixels_by_a_seam_give_no_colour_to_the_album_terms(album):
+    """With an edge margin, repainting the untrusted person pixels leaves the photometric term
+    unchanged, while repainting trusted ones changes it (the surface-colour term never holds
+    untrusted pixels: tests/avatar/test_photo_rays.py)."""
+    root, _, fit = album
+    cfg = AlbumConfig(holdout=0, edge_margin=0.03, rays_per_step=512, prior_weight=0.0)
+    term = AlbumTerm.build(root / "samples.json", root, fit, cfg)
+
+    def field_fn(pts):
+        return torch.full((len(pts),), 50.0), torch.full((len(pts), 3), 0.5)
+
+    def terms():
+        return float(term.loss(field_fn, torch.Generator().manual_seed(3))["photo"].detach())
+
+    before = terms()
+    for e in term.entries:
+        e.source.image[torch.as_tensor(~e.source.trusted)] = 255
+    assert abs(terms() - before) <= 1e-6 * before
+    assert any((~e.source.trusted[e.source.person_idx]).any() for e in term.entries)  # some person pixels were distrusted
+    for e in term.entries:
+        e.source.image[torch.as_tensor(e.source.trusted)] = 0
+    assert terms() > before * 1.1
