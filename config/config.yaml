@@ -390,7 +390,7 @@ boothavatar:                # stage 2: distil the canonical NeRF avatar -> booth
     rays_per_step: 1024     # photo rays per step
     photos_per_step: 4      # photos a step's rays come from (a step costs the same for any album size)
     background_fraction: 0.3  # share of a step's rays from background pixels near the body
-    colour_loss: l1         # l1: the median of conflicting photos (sharp) | l2: their mean (blends)
+    colour_loss: l2         # l2: the mean of conflicting photos (blends a misregistered pattern; predicts held-out photos better) | l1: their median (sharper, picks one photo's misplaced stripe)
     photo_weight: 1.0       # photometric term on rendered person rays
     silhouette_weight: 2.0  # silhouette term: ray alpha vs person / background
     opacity_weight: 0.0     # binary-opacity term: each ray's alpha pushed to 0 or 1

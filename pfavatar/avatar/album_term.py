@@ -54,7 +54,7 @@ class AlbumConfig:
     rays_per_step: Count = 1024  # photo rays rendered per training step
     photos_per_step: Count = 4  # photos a step's rays are drawn from (a step costs the same for any album size)
     background_fraction: Annotated[float, Interval(ge=0, lt=1)] = 0.3  # share of a step's rays from background pixels near the body
-    colour_loss: Literal["l1", "l2"] = "l1"  # l1: the median of conflicting photos (sharp), l2: their mean (blends)
+    colour_loss: Literal["l1", "l2"] = "l2"  # l2: the mean of conflicting photos (blends a misregistered pattern), l1: their median (sharper, picks one photo's misplaced stripe)
     photo_weight: NonNegative = 1.0  # weight of the photometric term on rendered person rays
     silhouette_weight: NonNegative = 2.0  # weight of the silhouette term
     opacity_weight: NonNegative = 0.0  # weight of the binary-opacity term (ray alpha pushed to 0 or 1)

@@ -124,3 +124,36 @@ def test_pixels_by_a_seam_give_no_colour_to_the_album_terms(album):
     for e in term.entries:
         e.source.image[torch.as_tensor(e.source.trusted)] = 0
     assert terms() > before * 1.1
+
+
+def test_the_colour_losses_settle_at_the_mean_and_the_median_of_disagreeing_photos(album):
+    """Four photos that disagree about one colour: l2 trains the avatar to their mean, l1 to a
+    value between the middle two (the per-channel median)."""
+    from dataclasses import replace
+
+    from pfavatar.avatar.photo_params import AppearanceConfig
+
+    root, _, fit = album
+    shades = [0.1, 0.2, 0.3, 0.9]
+    settled = {}
+    for kind in ("l2", "l1"):
+        cfg = AlbumConfig(holdout=0, colour_loss=kind, rays_per_step=8, surface_points_per_step=512,
+                          prior_weight=0.0, appearance=replace(AppearanceConfig(), mode="off"))
+        term = AlbumTerm.build(root / "samples.json", root, fit, cfg)
+        assert len(term.entries) == len(shades)
+        for e, shade in zip(term.entries, shades):
+            e.source.image[:] = e.source.surface_rgb[:] = round(shade * 255)
+        colour = torch.full((3,), 0.5, requires_grad=True)
+        opt = torch.optim.Adam([colour], lr=0.02)
+        gen = torch.Generator().manual_seed(0)
+
+        def field_fn(pts):
+            return torch.full((len(pts),), 50.0), colour.expand(len(pts), 3)
+
+        for _ in range(150):
+            opt.zero_grad()
+            term.loss(field_fn, gen)["surface"].backward()
+            opt.step()
+        settled[kind] = colour.detach()
+    assert torch.allclose(settled["l2"], torch.tensor(sum(shades) / 4), atol=0.03), settled
+    assert ((settled["l1"] > 0.19) & (settled["l1"] < 0.31)).all(), settled
