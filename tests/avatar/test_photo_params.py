@@ -69,16 +69,39 @@ def test_colour_transform_recovers_a_known_gain_and_bias():
     """The photo is gain * field colour + bias. The L1 terms' minimum is exact there; what can
     move the estimate is 8-bit quantisation (0.002), the ray samples' 4 cm spacing on the texture
     (the photometric term sees the colour a little inside the surface; the surface term does not) and the weak identity prior: 0.02 on the gain, 0.01 on the bias, is
-    several times those and far below the 0.2-0.3 departures from the identity."""
+    several times those and far below the 0.2-0.3 departures from the identity. With l1: under l2
+    the photometric term pulls the blue channel to a gain of 1.0 with a bias of +0.04 instead of
+    1.15 and -0.04 (its rays blend the edge with the random background and see the colour a little
+    inside the surface, and a squared error gives those rays more say); l2's surface term alone
+    recovers 1.14 and -0.034."""
     gain, bias = (1.3, 0.75, 1.15), (0.05, 0.08, -0.04)
     cam = Camera.orbit(0, 0, 3.0, 40, SIZE, SIZE, target=tuple(SHIFT))
-    cfg = AlbumConfig(**SMALL, appearance=AppearanceConfig(mode="gain_bias", weight=0.001, lr=0.01))
+    cfg = AlbumConfig(**SMALL, colour_loss="l1", appearance=AppearanceConfig(mode="gain_bias", weight=0.001, lr=0.01))
     term = ball_term(cam, cam, gain, bias, cfg)
     train(term, 250)
     assert term.params.colour_gain[0].detach().numpy() == pytest.approx(gain, abs=0.02)
     assert term.params.colour_bias[0].detach().numpy() == pytest.approx(bias, abs=0.01)
     # the canonical avatar knows nothing of it: the field's own colours are what render shows
     assert term.photo_params()[0]["colour_matrix"][0][0] == pytest.approx(gain[0], abs=0.02)
+
+
+def test_the_default_l2_surface_term_recovers_a_known_gain_and_bias():
+    """The default colour loss (l2) through the surface-colour term alone: its targets are the
+    photo's colours at exact surface points, so the known transform is its minimum."""
+    gain, bias = (1.3, 0.75, 1.15), (0.05, 0.08, -0.04)
+    cam = Camera.orbit(0, 0, 3.0, 40, SIZE, SIZE, target=tuple(SHIFT))
+    cfg = AlbumConfig(**SMALL, appearance=AppearanceConfig(mode="gain_bias", weight=0.001, lr=0.01))
+    assert cfg.colour_loss == "l2"
+    term = ball_term(cam, cam, gain, bias, cfg)
+    opt = torch.optim.Adam(term.params.param_groups())
+    gen = torch.Generator().manual_seed(0)
+    for _ in range(250):
+        terms = term.loss(BallField(), gen)
+        opt.zero_grad()
+        (terms["surface"] + terms["appearance"]).backward()
+        opt.step()
+    assert term.params.colour_gain[0].detach().numpy() == pytest.approx(gain, abs=0.02)
+    assert term.params.colour_bias[0].detach().numpy() == pytest.approx(bias, abs=0.01)
 
 
 def test_affine_transform_starts_at_the_identity_and_leaves_the_field_alone():

@@ -77,8 +77,9 @@ def test_pose_refinement_undoes_a_shoulder_the_fit_got_wrong(body, small_nerf):
     """The photo shows the arm 8 degrees from where the fit put it (9 cm at the hand); the
     photometric, silhouette and surface terms bring the arm back (the shoulder, elbow and wrist
     share the correction: one front photo cannot tell them apart), and the rest of the body
-    stays put."""
-    cfg = AlbumConfig(**SMALL, refine=RefineConfig(pose=True, pose_lr=0.004, pose_weight=0.01))
+    stays put. With l1: under l2 the rest of the body drifted up to 9.6 cm in these 120 steps
+    (refinement is off by default and was measured under l1)."""
+    cfg = AlbumConfig(**SMALL, colour_loss="l1", refine=RefineConfig(pose=True, pose_lr=0.004, pose_weight=0.01))
     truth, given = shoulder_pose(body, 0.0), shoulder_pose(body, OFF_DEG)
     term, _ = term_for(body, given, truth, cfg)
     field = BodyField(body, small_nerf)
