@@ -71,9 +71,9 @@ def test_colour_transform_recovers_a_known_gain_and_bias():
     (the photometric term sees the colour a little inside the surface; the surface term does not) and the weak identity prior: 0.02 on the gain, 0.01 on the bias, is
     several times those and far below the 0.2-0.3 departures from the identity. With l1: under l2
     the photometric term pulls the blue channel to a gain of 1.0 with a bias of +0.04 instead of
-    1.15 and -0.04 (its rays blend the edge with the random background and see the colour a little
-    inside the surface, and a squared error gives those rays more say); l2's surface term alone
-    recovers 1.14 and -0.034."""
+    1.15 and -0.04 (likely its edge rays, blended with the random background and seeing the colour
+    a little inside the surface, to which a squared error gives more say); l2's surface term alone
+    recovers 1.14 and -0.034 (the next test)."""
     gain, bias = (1.3, 0.75, 1.15), (0.05, 0.08, -0.04)
     cam = Camera.orbit(0, 0, 3.0, 40, SIZE, SIZE, target=tuple(SHIFT))
     cfg = AlbumConfig(**SMALL, colour_loss="l1", appearance=AppearanceConfig(mode="gain_bias", weight=0.001, lr=0.01))
