@@ -397,7 +397,6 @@ boothavatar:                # stage 2: distil the canonical NeRF avatar -> booth
     prior_weight: 1.0       # keep the density at the fitted body's prior: squared learned residual at the ray samples
     surface_weight: 1.0     # surface-colour term: field colour at the exact canonical point each person pixel shows
     surface_points_per_step: 4096  # surface points of that term per step
-    colour_start_steps: 0   # steps of the surface-colour term alone before the first step: the field starts from the album's colours, not a blank grey (0 = none)
     holdout: 2              # usable photos left out of every album term (those whose surface the other photos see best: never the only back view) and predicted by the avatar in the render stage: evaluation.json `holdout`, the quality figure without ground truth (0 = none)
     appearance:             # per-photo colour transform of the rendered colour in the photometric and surface-colour terms (the canonical avatar renders with the identity)
       mode: gain_bias       # off | gain_bias (per-channel gain + bias) | affine (3x3 matrix + bias)

@@ -36,7 +36,6 @@ from pfavatar.body.model import Body, Pose
 from pfavatar.body.posed_space import PosedSpace
 from pfavatar.config import Count, NonNegative, NonNegativeInt, Positive
 from pfavatar.io.images import read_image
-from pfavatar.nerf.field import make_optimizer
 
 log = logging.getLogger(__name__)
 
@@ -62,7 +61,6 @@ class AlbumConfig:
     prior_weight: NonNegative = 1.0  # weight of keeping the density at the fitted body's prior (squared learned residual at the samples)
     surface_weight: NonNegative = 1.0  # weight of the surface-colour term (field colour at the canonical point a person pixel shows)
     surface_points_per_step: Count = 4096  # surface points of that term per step
-    colour_start_steps: NonNegativeInt = 0  # steps of the surface-colour term alone before BoothAvatar's first step: the field starts from the album's colours, not a blank grey (0 = none)
     holdout: NonNegativeInt = 2  # usable photos left out of every album term (those whose surface the other photos see best) and scored by the render stage (0 = none)
     appearance: AppearanceConfig = field(default_factory=AppearanceConfig)
     refine: RefineConfig = field(default_factory=RefineConfig)
@@ -173,10 +171,10 @@ class AlbumTerm:
         """Per-ray colour error of (N, 3) differences."""
         return diff.abs().sum(-1) if self.cfg.colour_loss == "l1" else diff.square().sum(-1)
 
-    def _surface(self, field_fn, generator: torch.Generator, prior_weight: float = 0.0) -> torch.Tensor | None:
+    def _surface(self, field_fn, generator: torch.Generator) -> torch.Tensor | None:
         """The surface-colour term: the field's colour at canonical surface points, through each
         photo's colour transform, against the photo's colour where its (refined) camera sees them
-        (in its refined pose); plus `prior_weight` x the squared learned density there."""
+        (in its refined pose)."""
         n = max(1, self.cfg.surface_points_per_step // self.cfg.photos_per_step)
         refine = self.cfg.refine
         pts, target, photo = [], [], []
@@ -195,33 +193,8 @@ class AlbumTerm:
         if not pts:
             return None
         dev = self.device
-        points = torch.cat(pts).to(dev)
-        colour = self.params.colour(torch.cat(photo).to(dev), field_fn(points)[1].float())
-        term = self._colour(colour - torch.cat(target).to(dev)).mean()
-        if prior_weight > 0:
-            term = term + prior_weight * field_fn.density_residual(points).float().square().mean()
-        return term
-
-    def start_colour(self, field, generator: torch.Generator, lr: float) -> list[float]:
-        """Train `field` on the surface-colour term alone (`colour_start_steps` Adam steps, the density
-        held to the body's prior at the same points) and return the term's value per step.
-
-        Ray-rendered training moves the colour slowly from the untrained field's grey; a surface
-        point costs one field query where a ray costs dozens, so the album's colours are learned
-        first at a small cost. The photos' own parameters stay at identity here: their colour
-        transforms and corrections have nothing to explain before the field has colours."""
-        optimizer = make_optimizer(field, lr, lr)
-        values = []
-        for _ in range(self.cfg.colour_start_steps):
-            surface = self._surface(field, generator, self.cfg.prior_weight)
-            if surface is None:
-                break
-            optimizer.zero_grad(set_to_none=True)
-            surface.backward()
-            optimizer.step()
-            values.append(surface.detach())
-        self.params.zero_grad(set_to_none=True)
-        return torch.stack(values).tolist() if values else []
+        colour = self.params.colour(torch.cat(photo).to(dev), field_fn(torch.cat(pts).to(dev))[1].float())
+        return self._colour(colour - torch.cat(target).to(dev)).mean()
 
     def loss(self, field_fn, generator: torch.Generator) -> dict[str, torch.Tensor]:
         """Photometric (person pixels, over a random background), silhouette, opacity, prior and

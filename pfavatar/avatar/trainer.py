@@ -289,11 +289,6 @@ class BoothAvatar:
             self.history, self.skipped = extra["history"], extra["skipped"]
             log.info("resumed at step %d from %s", self.step, state)
         t0 = time.time()
-        if self.step == 0 and self.album is not None and len(self.album) and self.cfg.album.colour_start_steps:
-            first = self.album.start_colour(self.field, self.gen, value_at(cfg.lr, 0, cfg.steps))
-            if first:
-                log.info("colour start: %d surface-colour steps, term %.4g -> %.4g in %.1f s", len(first), first[0], first[-1],
-                         time.time() - t0)
         bar = tqdm(total=cfg.steps, initial=self.step, desc=type(self).__name__.lower(), mininterval=2.0)
         while self.step < cfg.steps:
             self._pending.append(self.train_step(self.step, cfg.steps))

@@ -157,32 +157,3 @@ def test_the_colour_losses_settle_at_the_mean_and_the_median_of_disagreeing_phot
         settled[kind] = colour.detach()
     assert torch.allclose(settled["l2"], torch.tensor(sum(shades) / 4), atol=0.03), settled
     assert ((settled["l1"] > 0.19) & (settled["l1"] < 0.31)).all(), settled
-
-
-def test_the_colour_start_paints_the_album_colours_and_keeps_the_body(album, small_nerf):
-    """The colour start trains the field on the surface-colour term alone: the avatar's in-mask
-    PSNR on the GT views rises, the density at the surface stays the body's prior, and the
-    photos' own parameters stay at identity."""
-    root, out, fit = album
-    cfg = BoothAvatarConfig(train=TrainConfig(steps=1, resolution=32, checkpoint_every=0, validate_every=0),
-                            weights=WeightsConfig(sds=0.0),
-                            album=AlbumConfig(surface_points_per_step=1024, holdout=0, colour_start_steps=60))
-    term = AlbumTerm.build(root / "samples.json", root, fit, cfg.album)
-    trainer = BoothAvatar(cfg, small_nerf, fit.body, album=term)
-    gts = load_gt(out / "gt" / "views", 96)
-    cams = protocol_cameras(fit.body, 96, out / "gt" / "views")
-
-    def score():
-        views = render_cameras(trainer.field, trainer.occupancy, cams, small_nerf)
-        return evaluate_views([(v["rgb"], v["alpha"]) for v in views], gts)["mean"]
-
-    params = {k: v.clone() for k, v in term.params.state_dict().items()}
-    points = torch.cat([torch.as_tensor(e.source.surface_points[:500]) for e in term.entries])
-    before = score()
-    values = term.start_colour(trainer.field, torch.Generator().manual_seed(0), 0.01)
-    after = score()
-    assert len(values) == 60 and values[-1] < 0.5 * values[0], values
-    assert after["psnr_masked"] > before["psnr_masked"] + 1.0, (before, after)
-    with torch.no_grad():
-        assert trainer.field.density_residual(points).abs().mean() < 0.05  # 0.16 without the prior
-    assert all(torch.equal(v, term.params.state_dict()[k]) for k, v in params.items())
