@@ -318,6 +318,7 @@ bodyfit:                    # the album body fit (rule bodyfit -> bodyfit/<subje
   yaw_starts: 4         # facing hypotheses tried per photo
   mirror_hypotheses: true  # also try each photo's keypoints with left and right swapped (detectors often swap them on back views)
   hypothesis_margin: 0.5   # hypotheses whose keypoint loss is within this fraction of the best are decided by the album's colours on the shared body
+  colour_min_turn_deg: 90.0  # ... if they turn the body at least this far from the keypoints' best: a depth flip (front for back, left for right), which keypoints cannot see; a checked or striped outfit paints nearly as well a quarter turn off (0 = every close hypothesis)
   face_away_deg: 160.0  # a photo that shows the face (pose.face_confidence) is never fitted with the body facing farther than this from its camera (180 = no such rule)
   max_colour_disagreement: 2.0  # photos whose colours disagree with the other photos' by more than this x the album's median are dropped
   global_iters: 60      # Adam iterations on the camera only

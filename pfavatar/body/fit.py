@@ -67,6 +67,7 @@ class FitConfig:
     yaw_starts: Count = 4  # facing hypotheses per photo (evenly spaced)
     mirror_hypotheses: bool = True  # also try each photo's keypoints with left and right swapped (detectors often swap them on back views)
     hypothesis_margin: NonNegative = 0.5  # hypotheses whose keypoint loss is within this fraction of the best are decided by the album's colours
+    colour_min_turn_deg: Annotated[float, Interval(ge=0, le=180)] = 90.0  # ... if they turn the body at least this far from the keypoints' best (a depth flip, which keypoints cannot see)
     face_away_deg: Annotated[float, Interval(ge=90, le=180)] = 160.0  # a photo that shows the face (pose stage) is not fitted with the body facing farther than this from its camera (180 = no such rule)
     max_colour_disagreement: Positive = 2.0  # photos whose colours disagree with the other photos' on the shared surface by more than this x the album's median are dropped
     global_iters: NonNegativeInt = 60  # Adam iterations on the camera only
@@ -157,7 +158,7 @@ def fit_album(model: BodyModel, shape: dict[str, float], canonical: CanonicalPos
             losses, ruled = rule_out_facing_away(losses, angles, sel, cfg.face_away_deg)
             best = choose_facing(rig, sel, losses, R.view(N, H, 3, 3), hyp.trans.view(N, H, 3),
                                  hyp.pose.view(N, H, -1), hyp.f.view(N, H)[:, 0], cfg.yaw_starts, cfg.hypothesis_margin,
-                                 cfg.max_colour_disagreement, cfg.mask_resolution)
+                                 cfg.max_colour_disagreement, cfg.mask_resolution, cfg.colour_min_turn_deg)
         batch = hyp.select(torch.arange(N) * H + best)
         sils = Silhouettes([p.mask for p in sel], [(p.width, p.height) for p in sel], cfg.mask_resolution, cfg.contour_points, rng)
         body, rig = _refine(model, body, rig, names, batch, sils, held, cfg)

@@ -66,13 +66,24 @@ def rule_out_facing_away(losses: torch.Tensor, angles: torch.Tensor, photos: lis
     return losses.masked_fill(away, float("inf")), away.sum(1)
 
 
+def turn_deg(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """Degrees of the rotations taking (..., 3, 3) rotations `a` to `b`."""
+    cos = ((a.transpose(-1, -2) @ b).diagonal(dim1=-2, dim2=-1).sum(-1) - 1) / 2
+    return torch.rad2deg(torch.acos(cos.clamp(-1, 1)))
+
+
 def choose_facing(rig: FitRig, photos: list[ColouredPhoto], losses: torch.Tensor, R: torch.Tensor, t: torch.Tensor,
-                  pose: torch.Tensor, f: torch.Tensor, starts: int, margin: float, unknown: float, resolution: int) -> torch.Tensor:
+                  pose: torch.Tensor, f: torch.Tensor, starts: int, margin: float, unknown: float, resolution: int,
+                  min_turn_deg: float = 90.0) -> torch.Tensor:
     """Per photo, the hypothesis (N,) the fit goes on with, of losses (N, H): hypothesis h is yaw
     start h % `starts`, mirrored when h >= `starts`. The keypoint loss's best, unless hypotheses
-    within `margin` of it paint colours that clearly agree better with the other photos'. The
-    detector's own left and right are trusted unless swapping them fits the keypoints better
-    by that margin, or the colours say so."""
+    within `margin` of it, turned at least `min_turn_deg` from it, paint colours that clearly agree
+    better with the other photos'. The detector's own left and right are trusted unless swapping
+    them fits the keypoints better by that margin, or the colours say so.
+
+    Colours are asked only about a turned body (a depth flip: front for back, left for right),
+    which keypoints cannot see. A body turned less is judged by the keypoints' foreshortening,
+    while a checked or striped outfit paints nearly as well a quarter turn off."""
     S = starts
     best = losses[:, :S].argmin(1)
     if losses.shape[1] > S:
@@ -82,7 +93,8 @@ def choose_facing(rig: FitRig, photos: list[ColouredPhoto], losses: torch.Tensor
         return best
     candidates, index = [], []
     for n, p in enumerate(photos):
-        close = (losses[n] <= losses[n, best[n]] * (1 + margin) + 1e-6).nonzero()[:, 0].tolist()
+        close = ((losses[n] <= losses[n, best[n]] * (1 + margin) + 1e-6)
+                 & (turn_deg(R[n, best[n]], R[n]) >= min_turn_deg)).nonzero()[:, 0].tolist()
         order = [int(best[n])] + [h for h in close if h != int(best[n])]
         index.append(order)
         candidates.append([photo_colours(rig.body, rig.to_pose(pose[n, h].numpy()),

@@ -110,3 +110,32 @@ def test_facing_angle_of_a_camera_in_front_and_behind():
     w2c = np.stack([look_at(orbit_eye(az, 0.0, 3.0, np.zeros(3)), np.zeros(3)) for az in (0.0, 90.0, 180.0)])
     angles = facing_angles(torch.tensor(w2c[:, :3, :3]), torch.tensor(w2c[:, :3, 3]), torch.zeros(3))
     assert np.allclose(angles.numpy(), [0, 90, 180], atol=1e-4), angles
+
+
+def test_colours_are_asked_only_about_a_turned_body(monkeypatch):
+    """Of the hypotheses whose keypoints fit about as well, the colours choose only between the
+    keypoints' best and those turned at least `min_turn_deg` from it (a depth flip): a checked
+    outfit paints as well a quarter turn off, so a nearer one is never theirs to pick."""
+    from types import SimpleNamespace
+
+    from pfavatar.body import fit_facing
+    from pfavatar.body.kinematics import rotvec_to_matrix
+
+    asked = []
+
+    def first_alternative(candidates, unknown=None):
+        asked.append([len(c) for c in candidates])
+        return [min(1, len(c) - 1) for c in candidates], [0.0] * len(candidates)
+
+    monkeypatch.setattr(fit_facing, "photo_colours", lambda *a, **k: None)
+    monkeypatch.setattr(fit_facing, "consensus_choice", first_alternative)
+    turns = (0.0, 45.0, 180.0)  # hypotheses 0, 1, 2: the keypoints' best, a near turn, a flip
+    R = torch.stack([rotvec_to_matrix(torch.tensor([0.0, np.radians(a), 0.0], dtype=torch.float64)) for a in turns])
+    R = R[None].repeat(3, 1, 1, 1)
+    losses = torch.tensor([[1.0, 1.1, 1.2]] * 3, dtype=torch.float64)
+    photos = [SimpleNamespace(id=f"p{i}", width=8, height=8, image=np.zeros((8, 8, 3)), mask=np.ones((8, 8))) for i in range(3)]
+    rig = SimpleNamespace(body=None, to_pose=lambda p: None)
+    args = (rig, photos, losses, R, torch.zeros(3, 3, 3), torch.zeros(3, 3, 1), torch.ones(3), 3, 0.5, 2.0, 64)
+    assert fit_facing.choose_facing(*args, min_turn_deg=90.0).tolist() == [2, 2, 2]
+    assert fit_facing.choose_facing(*args, min_turn_deg=0.0).tolist() == [1, 1, 1]
+    assert asked == [[2, 2, 2], [3, 3, 3]]
