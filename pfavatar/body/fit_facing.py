@@ -67,14 +67,15 @@ def rule_out_facing_away(losses: torch.Tensor, angles: torch.Tensor, photos: lis
 
 
 def turn_deg(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
-    """Degrees of the rotations taking (..., 3, 3) rotations `a` to `b`."""
+    """Degrees of the rotation taking (3, 3) rotation `a` to each of (..., 3, 3) `b`, from the
+    trace: exact at 180 degrees, where an axis-angle conversion loses the angle."""
     cos = ((a.transpose(-1, -2) @ b).diagonal(dim1=-2, dim2=-1).sum(-1) - 1) / 2
     return torch.rad2deg(torch.acos(cos.clamp(-1, 1)))
 
 
 def choose_facing(rig: FitRig, photos: list[ColouredPhoto], losses: torch.Tensor, R: torch.Tensor, t: torch.Tensor,
                   pose: torch.Tensor, f: torch.Tensor, starts: int, margin: float, unknown: float, resolution: int,
-                  min_turn_deg: float = 90.0) -> torch.Tensor:
+                  min_turn_deg: float) -> torch.Tensor:
     """Per photo, the hypothesis (N,) the fit goes on with, of losses (N, H): hypothesis h is yaw
     start h % `starts`, mirrored when h >= `starts`. The keypoint loss's best, unless hypotheses
     within `margin` of it, turned at least `min_turn_deg` from it, paint colours that clearly agree
