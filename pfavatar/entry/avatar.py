@@ -117,7 +117,9 @@ def summary_lines(samples: dict, src: Path, evaluation: dict, coverage: dict) ->
     lines += coverage_lines(coverage)
     for k, v in evaluation.get("holdout", {}).items():
         if k != "unavailable":
-            lines.append(f"held-out photos, {k}: PSNR in the person mask {v['mean']['psnr']:.2f} dB  SSIM {v['mean']['ssim']:.3f}")
+            m = v["mean"]
+            lines.append(f"held-out photos, {k}: PSNR in the person mask {m['psnr']:.2f} dB  SSIM {m['ssim']:.3f}  "
+                         f"(the render covers {100 * m['coverage']:.0f} % of the mask: {m['psnr_covered']:.2f} dB there)")
     for k in ("avatar", "body_init", "configured_body_init"):
         if k in evaluation:
             m = evaluation[k]["mean"]

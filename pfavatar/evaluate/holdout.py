@@ -5,7 +5,11 @@ BoothAvatar leaves `boothavatar.album.holdout` usable photos out of every album 
 camera (`pfavatar.body.fit`; the posed rendering of `pfavatar.avatar.animation`), over white, and
 scored against the photo inside its person mask: PSNR over the mask's pixels, SSIM and LPIPS as
 the means of their per-pixel maps over the mask (as the `union` protocol of
-`pfavatar.evaluate.metrics`). A held-out photo has no learned colour transform: the avatar
+`pfavatar.evaluate.metrics`). Where the render does not reach the person (a photo fitted too
+small or off to one side), the white background is scored against the photo and dominates the
+PSNR whatever the texture: `coverage` (the share of the mask the render covers) and
+`psnr_covered` (PSNR over the covered part) tell a registration error from a texture one; read
+them together, as a render that covers little can score well on what it does cover. A held-out photo has no learned colour transform: the avatar
 renders with the identity, as it does everywhere. The untextured fitted body is scored the
 same way, so the avatar's gain over its starting point is visible on real albums too.
 """
@@ -24,15 +28,19 @@ from pfavatar.body.model import Pose
 from pfavatar.evaluate.metrics import LpipsVgg, lpips_map, psnr, ssim_map
 from pfavatar.io.images import read_image
 
-METRICS = ("psnr", "ssim", "lpips")
+METRICS = ("psnr", "ssim", "lpips", "coverage", "psnr_covered")
 
 
-def masked_scores(pred: np.ndarray, photo: np.ndarray, mask: np.ndarray, lpips: LpipsVgg | None = None) -> dict:
+def masked_scores(pred: np.ndarray, opacity: np.ndarray, photo: np.ndarray, mask: np.ndarray,
+                  lpips: LpipsVgg | None = None) -> dict:
     """PSNR, SSIM and LPIPS (None without the network) of `pred` against `photo` (HxWx3 in [0, 1])
-    inside `mask` (HxW bool)."""
+    inside `mask` (HxW bool); the share of the mask where the render's `opacity` (HxW) exceeds
+    one half, and the PSNR there (nan where it covers nothing)."""
     _, s_map = ssim_map(pred, photo)
+    covered = mask & (np.asarray(opacity) > 0.5)
     return {"psnr": psnr(pred, photo, mask=mask), "ssim": float(s_map[mask].mean()),
-            "lpips": float(lpips_map(lpips, pred, photo)[mask].mean()) if lpips is not None else None}
+            "lpips": float(lpips_map(lpips, pred, photo)[mask].mean()) if lpips is not None else None,
+            "coverage": float(covered.sum() / max(int(mask.sum()), 1)), "psnr_covered": psnr(pred, photo, mask=covered)}
 
 
 def held_out_photos(album_report: list[dict], fit: dict, samples: dict, data_root: Path, body, size: int = 0) -> list[dict]:
@@ -58,8 +66,8 @@ def holdout_scores(avatar: Avatar, photos: list[dict], render_cfg, lpips: LpipsV
     """{"photos": [{"id", *METRICS}], "mean": {*METRICS}} of `avatar` on the held-out `photos`."""
     rows = []
     for p in photos:
-        pred = render_posed(avatar, p["pose"], p["camera"], render_cfg, posed_cfg)["rgb"]
-        rows.append({"id": p["id"], **masked_scores(pred, p["image"], p["mask"], lpips)})
+        out = render_posed(avatar, p["pose"], p["camera"], render_cfg, posed_cfg)
+        rows.append({"id": p["id"], **masked_scores(out["rgb"], out["opacity"], p["image"], p["mask"], lpips)})
     mean = {k: None if not rows or any(r[k] is None for r in rows) else float(np.mean([r[k] for r in rows])) for k in METRICS}
     return {"photos": rows, "mean": mean}
 
