@@ -10,8 +10,9 @@ small or off to one side), the white background is scored against the photo and 
 PSNR whatever the texture: `coverage` (the share of the mask the render covers) and
 `psnr_covered` (PSNR over the covered part) tell a registration error from a texture one; read
 them together, as a render that covers little can score well on what it does cover. A held-out
-photo has no learned colour transform: the avatar renders with the identity, as it does everywhere. The untextured fitted body is scored the
-same way, so the avatar's gain over its starting point is visible on real albums too.
+photo has no learned colour transform: the avatar renders with the identity, as it does
+everywhere. The untextured fitted body is scored the same way, so the avatar's gain over its
+starting point is visible on real albums too.
 """
 
 from __future__ import annotations

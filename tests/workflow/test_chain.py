@@ -29,7 +29,7 @@ def test_every_stage_wrote_its_outputs(chain):
     assert len(held_out) == 1 and [p["id"] for p in scores["holdout"]["avatar"]["photos"]] == held_out
     for key in ("avatar", "body_init"):  # the quality figure without ground truth, and its untextured baseline
         assert all(math.isfinite(scores["holdout"][key]["mean"][m]) for m in ("psnr", "ssim")), scores["holdout"]
-        assert 0.0 <= scores["holdout"][key]["mean"]["coverage"] <= 1.0, scores["holdout"]
+        assert 0.0 < scores["holdout"][key]["mean"]["coverage"] <= 1.0, scores["holdout"]  # the render reaches the person
     refined = json.loads((avatar / "photo_params.json").read_text())
     assert refined and all("w2c" in r and math.isfinite(r["rotation_deg"]) for r in refined)
     assert math.isfinite(scores["fit_refined"]["mean"]["rotation_error_deg"])
