@@ -23,6 +23,8 @@ class PhotoInput:
     image: np.ndarray | None = None  # the photo, RGB in [0, 1] (any size, same aspect): decides the facing by colour
     focal_px: float | None = None  # focal length in pixels at (width, height), e.g. from EXIF
     face_seen: bool = False  # a face detector found the person's face (pose stage): the body does not face away
+    face_box: tuple[float, float, float, float] | None = None  # that face's box (x0, y0, x1, y1 px)
+    world: np.ndarray | None = None  # (18, 3) the detector's 3D keypoints in the camera's axes (x right, y down, z away), any scale
 
 
 @dataclass

@@ -15,8 +15,12 @@ Stages, all batched over the album's photos in one Adam loop each:
 Poses are anatomical: elbows and knees are hinges and every joint pays for leaving its range
 (`pfavatar.body.fit_rig`), which removes most of the depth flips one photo allows.
 
-The image terms (keypoints, a silhouette chamfer) are in `pfavatar.body.fit_terms`, the choice
-between facing hypotheses by the album's colours in `pfavatar.body.fit_facing`.
+The image terms (keypoints, a silhouette chamfer, optionally the detector's 3D bone directions)
+are in `pfavatar.body.fit_terms`, the choice between facing hypotheses by the album's colours in
+`pfavatar.body.fit_facing`. In a face close-up the detector extrapolates the neck, shoulders and
+ears of a body cut off below the shoulders and the keypoints shrink the head, so there the
+refinement holds the face's projected width to the detected face box's, and the photo is judged
+by its mask rather than by its keypoint error.
 
 Cameras use the photo's focal length when known (EXIF), else `fov_deg`. Absolute size is not
 observable (a taller body farther away projects the same), so the shape starts from, and is
@@ -45,13 +49,17 @@ from pfavatar.body.camera import look_at, orbit_eye
 from pfavatar.body.facing import mirrored
 from pfavatar.body.fit_facing import choose_facing, colour_disagreement, facing_angles, rule_out_facing_away
 from pfavatar.body.fit_rig import FitRig
-from pfavatar.body.fit_terms import Silhouettes, iou, keypoint_loss, mask_size, photo_camera, project, silhouette
+from pfavatar.body.fit_terms import (Silhouettes, iou, keypoint_loss, mask_size, photo_camera, project, silhouette,
+                                     world_direction_loss)
 from pfavatar.body.model import Body, BodyModel, CanonicalPose
 from pfavatar.body.stature import hold_stature, stature_record
 from pfavatar.config import Count, Fraction, NonNegative, NonNegativeInt, Positive
+from pfavatar.pose.openpose import HIPS
 
 log = logging.getLogger(__name__)
 
+FACE_VERTICES = 200  # face vertices the face-box term projects (appended to the silhouette's vertex subset)
+BELOW_SHOULDERS = (3, 4, 6, 7, 8, 9, 10, 11, 12, 13)  # OpenPose-18 elbows, wrists, hips, knees, ankles
 STATURE_SCALE = 0.005  # m: a stature this far from the given height costs as much as a photo's whole keypoint term
 
 
@@ -87,6 +95,9 @@ class FitConfig:
     contour_points: Count = 300  # mask contour pixels per photo in the silhouette term
     mask_resolution: Annotated[int, Ge(32)] = 256  # longer side at which masks are compared (px)
     robust_scale: Positive = 0.3  # Geman-McClure scale of keypoint residuals, in units of the person's 2D size
+    face_box_weight: NonNegative = 1.0  # in a face close-up (no keypoint below the shoulders: the detector extrapolates the neck and shoulders of a body cut off there), the face's projected width is held to the detected face box's: squared log of their ratio (0 = off)
+    world_weight: NonNegative = 0.0  # weight of the detector's 3D bone directions (BlazePose world keypoints, photos showing both hips) beside the keypoint term, to decide what 2D leaves open, a limb's depth or the body's turn; 0.01, about the ratio of their noises (2D residuals ~2 % of the person's size, 3D directions ~15 degrees off), was neutral on synth5 (0 = 2D only)
+    world_scale: Positive = 0.5  # Geman-McClure scale of a bone's direction error (chord between unit vectors; 0.5 = 29 degrees)
     silhouette_scale: Positive = 0.05  # Geman-McClure scale of silhouette distances, in units of the person's 2D size
     min_confidence: Fraction = 0.3  # keypoints below this confidence are ignored
     min_keypoints: Annotated[int, Interval(ge=1, le=18)] = 6  # photos with fewer usable keypoints are not fitted
@@ -102,6 +113,7 @@ class _Batch:
     and pose being optimised (the camera rotation is `drot` applied to `R0`)."""
 
     kp: torch.Tensor  # (B, 18, 3) keypoints
+    world: torch.Tensor  # (B, 18, 3) the detector's 3D keypoints, camera axes (zero: none)
     conf: torch.Tensor  # (B, 18) their weights (0 below min_confidence)
     wh: torch.Tensor  # (B, 2) photo size
     f: torch.Tensor  # (B,) focal length (px)
@@ -110,6 +122,7 @@ class _Batch:
     trans: torch.Tensor  # (B, 3), trained
     pose: torch.Tensor  # (B, FitRig.num_params), trained
     drot: torch.Tensor  # (B, 3), trained
+    face_w: torch.Tensor | None = None  # (B,) a face close-up's detected face width (px), 0 elsewhere (refinement only)
 
     def rotation(self) -> torch.Tensor:
         return kin.rotvec_to_matrix(self.drot) @ self.R0
@@ -119,7 +132,7 @@ class _Batch:
 
     def select(self, rows: torch.Tensor) -> "_Batch":
         """The chosen rows, their cameras and poses as found so far."""
-        return _Batch(self.kp[rows], self.conf[rows], self.wh[rows], self.f[rows], self.size2d[rows],
+        return _Batch(self.kp[rows], self.world[rows], self.conf[rows], self.wh[rows], self.f[rows], self.size2d[rows],
                       self.rotation()[rows].detach(), self.trans[rows].detach().clone().requires_grad_(True),
                       self.pose[rows].detach().clone().requires_grad_(True), _zeros(len(rows), 3))
 
@@ -144,6 +157,8 @@ def fit_album(model: BodyModel, shape: dict[str, float], canonical: CanonicalPos
     held = cfg.height_m or (body.stature if cfg.unknown_stature == "typical" and names else 0.0)
     rng = np.random.default_rng(cfg.seed)
     vidx = np.sort(rng.choice(len(body.vertices), min(cfg.silhouette_vertices, len(body.vertices)), replace=False))
+    face = body.region_mask("face").nonzero()[:, 0].numpy()
+    vidx = np.concatenate([vidx, face[np.linspace(0, len(face) - 1, FACE_VERTICES).round().astype(int)]])
     rig = FitRig(model, body, names, cfg.shape_step, vidx)
     usable = [i for i, p in enumerate(photos) if int((np.asarray(p.keypoints)[:, 2] >= cfg.min_confidence).sum()) >= cfg.min_keypoints]
     out = [PhotoFit(p.id, None, None, reason="too few keypoints") for p in photos]
@@ -160,10 +175,11 @@ def fit_album(model: BodyModel, shape: dict[str, float], canonical: CanonicalPos
                                  hyp.pose.view(N, H, -1), hyp.f.view(N, H)[:, 0], cfg.yaw_starts, cfg.hypothesis_margin,
                                  cfg.max_colour_disagreement, cfg.mask_resolution, cfg.colour_min_turn_deg)
         batch = hyp.select(torch.arange(N) * H + best)
+        batch.face_w = _close_up_face_widths(sel, cfg)
         sils = Silhouettes([p.mask for p in sel], [(p.width, p.height) for p in sel], cfg.mask_resolution, cfg.contour_points, rng)
         body, rig = _refine(model, body, rig, names, batch, sils, held, cfg)
         fits = _report(rig, sel, batch, best, ruled, cfg)
-        _judge(body, sel, fits, cfg)
+        _judge(body, sel, fits, batch.face_w > 0, cfg)
         for i, fit in zip(usable, fits):
             out[i] = fit
     return AlbumFit(body, out, stature=stature_record(body, cfg.height_m, held))
@@ -176,6 +192,12 @@ def _hypotheses(rig: FitRig, photos: list[PhotoInput], cfg: FitConfig) -> _Batch
     H = S * (2 if cfg.mirror_hypotheses else 1)
     given = torch.tensor(np.stack([p.keypoints for p in photos]), dtype=torch.float64)
     kp = torch.stack([mirrored(given) if h >= S else given for h in range(H)], 1).reshape(N * H, 18, 3)
+    # the detector's 3D only where it sees the trunk (both hips): in a close-up it extrapolates the
+    # body; swapping left and right turns a front view into a back view, so the depth flips too
+    world3 = torch.tensor(np.stack([p.world if p.world is not None and (np.asarray(p.keypoints)[list(HIPS), 2] >= cfg.min_confidence).all()
+                                    else np.zeros((18, 3)) for p in photos]), dtype=torch.float64)
+    back = mirrored(world3) * torch.tensor([1.0, 1.0, -1.0], dtype=torch.float64)
+    world = torch.stack([back if h >= S else world3 for h in range(H)], 1).reshape(N * H, 18, 3)
     conf = torch.where(kp[..., 2] >= cfg.min_confidence, kp[..., 2], torch.zeros_like(kp[..., 2]))
     wh = torch.tensor([(p.width, p.height) for p in photos], dtype=torch.float64).repeat_interleave(H, 0)
     f = torch.tensor([p.focal_px if p.focal_px else 0.5 * p.height / math.tan(math.radians(cfg.fov_deg) / 2) for p in photos],
@@ -197,7 +219,7 @@ def _hypotheses(rig: FitRig, photos: list[PhotoInput], cfg: FitConfig) -> _Batch
         rot0.append(w2c[:3, :3])
         trans0.append(w2c[:3, 3])
         size2d.append(max(float(pts2[:, 1].max() - pts2[:, 1].min()), ext2 * 0.5, 1.0))
-    return _Batch(kp, conf, wh, f, torch.tensor(size2d, dtype=torch.float64), torch.tensor(np.stack(rot0)),
+    return _Batch(kp, world, conf, wh, f, torch.tensor(size2d, dtype=torch.float64), torch.tensor(np.stack(rot0)),
                   torch.tensor(np.stack(trans0), requires_grad=True), _zeros(N * H, FitRig.num_params), _zeros(N * H, 3))
 
 
@@ -208,11 +230,21 @@ def _pose_terms(rig: FitRig, params: torch.Tensor, cfg: FitConfig) -> torch.Tens
             + cfg.twist_prior * rig.spine_twist(params).square())
 
 
+def _image_terms(j: torch.Tensor, b: _Batch, R: torch.Tensor, cfg: FitConfig) -> torch.Tensor:
+    """(B,) the keypoint term of joints `j` (B, J, 3) seen through rotations `R`, and the
+    detector's 3D bone directions against theirs in the camera frame (rotation only: a direction
+    does not move with the camera)."""
+    per = keypoint_loss(project(j, R, b.trans, b.f, b.wh), b.kp, b.conf, b.size2d, cfg.robust_scale)
+    if cfg.world_weight:
+        per = per + cfg.world_weight * world_direction_loss(j @ R.transpose(1, 2), b.world, b.conf, cfg.world_scale)
+    return per
+
+
 def _fit_keypoints(rig: FitRig, b: _Batch, cfg: FitConfig) -> torch.Tensor:
     """Stages 1-2: the camera, then camera and pose, on the keypoints; returns each row's loss."""
     def loss(with_pose: bool) -> torch.Tensor:
         j, _ = rig.posed(b.pose, with_vertices=False)
-        per = keypoint_loss(b.pixels(j), b.kp, b.conf, b.size2d, cfg.robust_scale)
+        per = _image_terms(j, b, b.rotation(), cfg)
         return per + _pose_terms(rig, b.pose, cfg) if with_pose else per
 
     for params, iters, with_pose in (([b.drot, b.trans], cfg.global_iters, False), ([b.drot, b.trans, b.pose], cfg.pose_iters, True)):
@@ -235,8 +267,8 @@ def _refine(model: BodyModel, body: Body, rig: FitRig, names: list[str], b: _Bat
             body = model.build(shape, body.canonical_pose)
             rig = FitRig(model, body, names, cfg.shape_step, rig.vidx.numpy())
         base = torch.tensor([shape[n] for n in names], dtype=torch.float64)
-        # optimise in metres of mean vertex motion: parameters differ in effect by 100x
-        sens = rig.jac[0].norm(dim=-1).mean(1).clamp(min=0.05) if names else torch.ones(0, dtype=torch.float64)
+        # optimise in metres of mean vertex motion (over the silhouette's vertices): parameters differ in effect by 100x
+        sens = rig.jac[0][:, :-FACE_VERTICES].norm(dim=-1).mean(1).clamp(min=0.05) if names else torch.ones(0, dtype=torch.float64)
         z = torch.zeros(len(names), dtype=torch.float64, requires_grad=True)
         value = lambda: torch.minimum(torch.maximum(base + z / sens, lo), hi)  # noqa: E731
 
@@ -264,10 +296,25 @@ def _refine_loss(rig: FitRig, b: _Batch, sils: Silhouettes, delta: torch.Tensor 
     """The photos' keypoint, pose and silhouette terms for a shape `delta` of the linearised body."""
     j, v = rig.posed(b.pose, delta)
     R = b.rotation()
-    per = keypoint_loss(project(j, R, b.trans, b.f, b.wh), b.kp, b.conf, b.size2d, cfg.robust_scale) + _pose_terms(rig, b.pose, cfg)
+    per = _image_terms(j, b, R, cfg) + _pose_terms(rig, b.pose, cfg)
     vpix = project(v, R, b.trans, b.f, b.wh)
-    sil = torch.stack([sils.loss(n, vpix[n], float(b.size2d[n]), cfg.silhouette_scale) for n in range(len(b.f))])
-    return (per + cfg.silhouette_weight * sil).sum()
+    sil = torch.stack([sils.loss(n, vpix[n, :-FACE_VERTICES], float(b.size2d[n]), cfg.silhouette_scale) for n in range(len(b.f))])
+    total = (per + cfg.silhouette_weight * sil).sum()
+    if b.face_w is not None and bool((b.face_w > 0).any()):
+        x = vpix[:, -FACE_VERTICES:, 0]
+        ratio = (x.amax(1) - x.amin(1)).clamp(min=1.0) / b.face_w.clamp(min=1.0)
+        total = total + cfg.face_box_weight * (torch.log(ratio).square() * (b.face_w > 0)).sum()
+    return total
+
+
+def _close_up_face_widths(photos: list[PhotoInput], cfg: FitConfig) -> torch.Tensor:
+    """(N,) the detected face box's width in each face close-up (a face box and no keypoint below
+    the shoulders), 0 elsewhere and with the term off: there the detector's neck, shoulders and ears are guesses 10-15 cm
+    off that shrink the fitted head, while a face box is measured (on synth5 the true face spans
+    0.9-1.0 x its box's width in close-ups, the fitted one 0.56-0.75)."""
+    return torch.tensor([p.face_box[2] - p.face_box[0] if cfg.face_box_weight and p.face_box is not None
+                         and not (np.asarray(p.keypoints)[list(BELOW_SHOULDERS), 2] >= cfg.min_confidence).any() else 0.0
+                         for p in photos], dtype=torch.float64)
 
 
 def _report(rig: FitRig, photos: list[PhotoInput], b: _Batch, best: torch.Tensor, ruled: torch.Tensor, cfg: FitConfig) -> list[PhotoFit]:
@@ -288,18 +335,22 @@ def _report(rig: FitRig, photos: list[PhotoInput], b: _Batch, best: torch.Tensor
     return fits
 
 
-def _judge(body: Body, photos: list[PhotoInput], fits: list[PhotoFit], cfg: FitConfig) -> None:
-    """Score each fit against its mask and the other photos' colours; mark it used, or why not."""
+def _judge(body: Body, photos: list[PhotoInput], fits: list[PhotoFit], close_up: torch.Tensor, cfg: FitConfig) -> None:
+    """Score each fit against its mask and the other photos' colours; mark it used, or why not.
+    A face close-up (`close_up` (N,) bool) is not judged by its keypoint error: it is fitted to
+    its face box and mask instead of the neck, shoulders and ears the detector guessed."""
     disagreement = colour_disagreement(body, photos, [(fit.pose, fit.camera) for fit in fits], cfg.mask_resolution)
     typical = float(np.nanmedian(disagreement)) if np.isfinite(disagreement).any() else float("nan")
-    for p, fit, d in zip(photos, fits, disagreement):
+    for p, fit, d, cu in zip(photos, fits, disagreement, close_up.tolist()):
+        if cu:
+            fit.facing["close_up"] = True
         if np.isfinite(d) and typical > 0:
             fit.facing["colour_disagreement"] = round(float(d / typical), 3)
         if p.mask is not None:
             small = fit.camera.resized(*mask_size(p.width, p.height, cfg.mask_resolution))
             m = cv2.resize(np.asarray(p.mask, np.float32), (small.width, small.height), interpolation=cv2.INTER_AREA) > 0.5
             fit.silhouette_iou = iou(silhouette(body, fit.pose, small), m)
-        if fit.keypoint_error > cfg.max_error:
+        if fit.keypoint_error > cfg.max_error and not cu:
             fit.reason = f"keypoint fit error {fit.keypoint_error:.3f} > max_error {cfg.max_error}"
         elif fit.facing.get("colour_disagreement", 0.0) > cfg.max_colour_disagreement:
             fit.reason = (f"its colours disagree with the other photos' on the body ({fit.facing['colour_disagreement']:.2f} x the "

@@ -33,6 +33,23 @@ def keypoint_loss(pix: torch.Tensor, target: torch.Tensor, conf: torch.Tensor, s
     return (conf * gm(r2, scale)).sum(1) / conf.sum(1).clamp(min=1e-6)
 
 
+# OpenPose-18 bones whose 3D direction the detector's world keypoints give: shoulders, arms,
+# legs, the neck to the nose, and the hip line (the torso's turn).
+WORLD_BONES = ((1, 2), (1, 5), (2, 3), (3, 4), (5, 6), (6, 7), (8, 9), (9, 10), (11, 12), (12, 13), (1, 0), (8, 11))
+
+
+def world_direction_loss(cam_pts: torch.Tensor, world: torch.Tensor, conf: torch.Tensor, scale: float) -> torch.Tensor:
+    """(B,) robust disagreement of the fitted joints' bone directions (camera frame, (B, 18, 3))
+    with the detector's 3D keypoints' (B, 18, 3): the chord between unit directions, weighted by
+    both ends' 2D confidence (B, 18); 0 for a row without world keypoints (all zero)."""
+    a, b = (list(ix) for ix in zip(*WORLD_BONES))
+    fit = torch.nn.functional.normalize(cam_pts[:, b] - cam_pts[:, a], dim=-1)
+    seg = world[:, b] - world[:, a]
+    w = conf[:, a] * conf[:, b] * (seg.norm(dim=-1) > 1e-6)
+    r2 = (fit - torch.nn.functional.normalize(seg, dim=-1)).square().sum(-1)
+    return (w * gm(r2, scale)).sum(1) / w.sum(1).clamp(min=1e-6)
+
+
 def silhouette(body: Body, pose: Pose, camera: Camera) -> np.ndarray:
     """(H, W) bool silhouette of the posed body mesh seen by `camera`."""
     with torch.no_grad():

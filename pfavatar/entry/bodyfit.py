@@ -28,6 +28,7 @@ from pfavatar.entry import common
 from pfavatar.errors import ConfigError, InputError
 from pfavatar.io.atomic import atomic_dir, write_json
 from pfavatar.io.images import read_image
+from pfavatar.preprocess.pose import world_keypoints
 
 
 def synthetic_root(album: Path) -> Path | None:
@@ -62,6 +63,9 @@ def read_photos(samples: dict, data_root: Path) -> list[PhotoInput]:
         try:
             record = json.loads(kp_path.read_text())
             kp = np.asarray(record["body"], dtype=np.float64).reshape(18, 3)
+            world = world_keypoints(record)
+            face = record.get("face")
+            box = None if not face else tuple(float(v) for v in np.asarray(face["box"], dtype=np.float64).reshape(4))
         except (OSError, ValueError, KeyError, TypeError) as exc:
             raise InputError(f"{kp_path}: not an OpenPose-18 keypoint file ({exc})") from None
         mask = cv2.imread(str(data_root / s["mask"]), cv2.IMREAD_GRAYSCALE)
@@ -70,7 +74,7 @@ def read_photos(samples: dict, data_root: Path) -> list[PhotoInput]:
         w, h = int(s["width"]), int(s["height"])
         image = read_image(data_root / s["image"], "rgb")
         photos.append(PhotoInput(s["id"], kp, w, h, mask.astype(np.float32) / 255.0, image, focal_px(focals.get(s["id"]), w, h),
-                                 face_seen=bool(record.get("face"))))
+                                 face_seen=bool(face), face_box=box, world=world))
     return photos
 
 

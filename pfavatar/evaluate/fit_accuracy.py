@@ -29,10 +29,10 @@ from pfavatar.body.anny_model import AnnyModel
 from pfavatar.body.camera import Camera
 from pfavatar.body.model import Body, CanonicalPose, Pose
 from pfavatar.body.raster import render_mesh
+from pfavatar.pose.openpose import HIPS  # their midpoint is the root of MPJPE
 from pfavatar.synth.generator import photo_pose
 
 PHOTO_METRICS = ("pa_mpjpe_mm", "pa_mpjpe_seen_mm", "mpjpe_mm", "rotation_error_deg", "silhouette_iou")
-HIPS = (8, 11)  # OpenPose-18 right and left hip: their midpoint is the root of MPJPE
 
 
 def procrustes_align(src: np.ndarray, dst: np.ndarray) -> np.ndarray:

@@ -46,13 +46,21 @@ class PoseConfig:
     face_confidence: Fraction = 0.6  # a BlazeFace face this sure, over the head keypoints, marks the photo as showing the face (1 = never)
 
 
+def openpose_order(landmarks: np.ndarray) -> np.ndarray:
+    """(33, C) BlazePose landmarks, visibility last -> (18, C) in OpenPose order (the neck is
+    the shoulders' midpoint, as visible as the less visible shoulder)."""
+    out = np.zeros((NUM_KEYPOINTS, landmarks.shape[1]), dtype=np.float64)
+    for op, bp in OPENPOSE_FROM_BLAZEPOSE.items():
+        out[op] = landmarks[bp]
+    r, l = landmarks[12], landmarks[11]
+    out[1, :-1] = (r[:-1] + l[:-1]) / 2
+    out[1, -1] = min(r[-1], l[-1])
+    return out
+
+
 def blazepose_to_openpose(landmarks: np.ndarray, width: int, height: int, min_visibility: float) -> np.ndarray:
     """(33, 4) BlazePose [x_px, y_px, z, visibility] -> (18, 3) OpenPose [x, y, conf]."""
-    kp = np.zeros((NUM_KEYPOINTS, 3), dtype=np.float64)
-    for op, bp in OPENPOSE_FROM_BLAZEPOSE.items():
-        kp[op] = landmarks[bp, 0], landmarks[bp, 1], landmarks[bp, 3]
-    r, l = landmarks[12], landmarks[11]
-    kp[1] = (r[0] + l[0]) / 2, (r[1] + l[1]) / 2, min(r[3], l[3])
+    kp = openpose_order(landmarks[:, [0, 1, 3]])
     inside = (kp[:, 0] >= 0) & (kp[:, 0] < width) & (kp[:, 1] >= 0) & (kp[:, 1] < height)
     keep = inside & (kp[:, 2] >= min_visibility)
     kp[~keep] = 0.0
@@ -142,6 +150,15 @@ def record_arrays(record: dict) -> tuple[np.ndarray, tuple[np.ndarray | None, np
         for s in ("left", "right")
     )
     return body, hands
+
+
+def world_keypoints(record: dict) -> np.ndarray | None:
+    """The record's BlazePose world landmarks as (18, 3) OpenPose-ordered points in metres, in the
+    camera's axes (x right, y down, z away), hip-centred; None when the record has none."""
+    world = record.get("world_landmarks")
+    if world is None:
+        return None
+    return openpose_order(np.asarray(world, dtype=np.float64).reshape(33, 4))[:, :3]
 
 
 def pose_map(record: dict) -> np.ndarray:

@@ -118,3 +118,61 @@ def test_an_unknown_stature_is_held_at_the_typical_adults():
     assert abs(held.body.stature - typical.stature) < 0.002, (held.body.stature, typical.stature)
     assert abs(held.body.shape["weight"] - typical.shape.get("weight", 0.5)) > 0.1  # the rest of the shape was fitted
     assert (held.stature["source"], free.stature["source"]) == ("typical", "fitted")
+
+
+def test_world_keypoints_decide_a_limbs_depth():
+    """An arm reaching towards the camera and one reaching away project alike; the detector's 3D
+    keypoints say which, and the fit follows them either way."""
+    model = AnnyModel()
+    true = model.build(model.typical_shape("woman"))
+    cam = Camera.orbit(0, 5, 3.0, 50, 192, 256, target=(0, 0.85, 0))
+    pose = true.make_pose({"r_shoulder": [-0.9, 0, 0]})
+    posed = true.pose(pose)
+    kp = np.asarray(project_keypoints(true, cam, posed).body, np.float64)
+    world = cam.to_camera(true.keypoints(posed)[0]).numpy().astype(np.float64)
+    assert world[2, 2] - world[4, 2] > 0.15  # the right wrist (4) is nearer the camera than its shoulder (2)
+    away = world.copy()
+    away[[3, 4], 2] = 2 * world[2, 2] - world[[3, 4], 2]  # elbow and wrist mirrored in depth about the shoulder
+    photo = PhotoInput("p", kp, 192, 256, silhouette(true, pose, cam).astype(np.float32))
+    for said, sign in ((world, 1), (away, -1)):
+        fit = fit_album(model, dict(true.shape), true.canonical_pose, [replace(photo, world=said)], replace(FAST, world_weight=0.01))
+        f = fit.photos[0]
+        c = f.camera.to_camera(fit.body.keypoints(fit.body.pose(f.pose))[0]).numpy()
+        assert f.used and sign * (c[2, 2] - c[4, 2]) > 0.1, (sign, c[2, 2] - c[4, 2], f.reason)
+
+
+def test_a_face_close_up_is_sized_by_its_face_box():
+    """In face close-ups the detector guesses the neck and shoulders of a body cut off below them
+    (here 10 cm high) and draws the ears in towards the nose: the keypoints shrink the head. The
+    face box the pose stage records holds the head's width, and the close-ups stay in use."""
+    model = AnnyModel()
+    true = model.build(model.typical_shape("woman"))
+    nose_y = float(true.keypoints()[0][0, 1])
+    photos, truth = [], []
+    for i, az in enumerate((10, -20, 25)):
+        cam = Camera.orbit(az, 5, 0.75, 45, 192, 256, target=(0, nose_y - 0.04, 0))
+        pose = true.make_pose({"head": [0.1 * i, 0.2 * i - 0.2, 0]})
+        posed = true.pose(pose)
+        kp = np.asarray(project_keypoints(true, cam, posed).body, np.float64)
+        assert not kp[[3, 4, 6, 7, 8, 9, 10, 11, 12, 13], 2].any()  # nothing below the shoulders in frame
+        kp[[1, 2, 5], 1] -= float(cam.K[1, 1]) * 0.10 / 0.75
+        ears = [j for j in (16, 17) if kp[j, 2] > 0]
+        kp[ears, :2] = kp[0, :2] + 0.6 * (kp[ears, :2] - kp[0, :2])
+        face, _ = cam.project(posed.vertices[true.region_mask("face")].numpy())
+        box = (*face.min(0).tolist(), *face.max(0).tolist())
+        photos.append(PhotoInput(f"c{i}", kp, 192, 256, silhouette(true, pose, cam).astype(np.float32), face_seen=True, face_box=box))
+        truth.append(float(face[:, 0].max() - face[:, 0].min()))
+
+    def widths(cfg):
+        fit = fit_album(model, dict(true.shape), true.canonical_pose, photos, cfg)
+        out = []
+        for f in fit.photos:
+            face, _ = f.camera.project(fit.body.pose(f.pose).vertices[fit.body.region_mask("face")].numpy())
+            out.append(float(face[:, 0].max() - face[:, 0].min()))
+        return np.array(out) / truth, fit
+
+    shrunk, _ = widths(replace(FAST, face_box_weight=0.0))
+    assert (shrunk < 0.8).sum() >= 2, shrunk
+    held, fit = widths(FAST)
+    assert ((held > 0.9) & (held < 1.12)).all(), held
+    assert all(f.used and f.facing.get("close_up") for f in fit.photos), [(f.reason, f.facing) for f in fit.photos]
