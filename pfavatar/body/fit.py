@@ -58,7 +58,7 @@ from pfavatar.pose.openpose import HIPS
 
 log = logging.getLogger(__name__)
 
-FACE_VERTICES = 200  # face vertices the face-box term projects (appended to the silhouette's vertex subset)
+FACE_VERTICES = 200  # face vertices the face-box term projects (appended to the silhouette's vertex subset when an album has a close-up)
 BELOW_SHOULDERS = (3, 4, 6, 7, 8, 9, 10, 11, 12, 13)  # OpenPose-18 elbows, wrists, hips, knees, ankles
 STATURE_SCALE = 0.005  # m: a stature this far from the given height costs as much as a photo's whole keypoint term
 
@@ -124,6 +124,10 @@ class _Batch:
     drot: torch.Tensor  # (B, 3), trained
     face_w: torch.Tensor | None = None  # (B,) a face close-up's detected face width (px), 0 elsewhere (refinement only)
 
+    def face_vertices(self) -> int:
+        """How many of the rig's vertices, at the end of its subset, are the face-box term's."""
+        return FACE_VERTICES if self.face_w is not None and bool((self.face_w > 0).any()) else 0
+
     def rotation(self) -> torch.Tensor:
         return kin.rotvec_to_matrix(self.drot) @ self.R0
 
@@ -157,10 +161,12 @@ def fit_album(model: BodyModel, shape: dict[str, float], canonical: CanonicalPos
     held = cfg.height_m or (body.stature if cfg.unknown_stature == "typical" and names else 0.0)
     rng = np.random.default_rng(cfg.seed)
     vidx = np.sort(rng.choice(len(body.vertices), min(cfg.silhouette_vertices, len(body.vertices)), replace=False))
-    face = body.region_mask("face").nonzero()[:, 0].numpy()
-    vidx = np.concatenate([vidx, face[np.linspace(0, len(face) - 1, FACE_VERTICES).round().astype(int)]])
-    rig = FitRig(model, body, names, cfg.shape_step, vidx)
     usable = [i for i, p in enumerate(photos) if int((np.asarray(p.keypoints)[:, 2] >= cfg.min_confidence).sum()) >= cfg.min_keypoints]
+    face_w = _close_up_face_widths([photos[i] for i in usable], cfg)
+    if (face_w > 0).any():  # the face-box term's vertices follow the silhouette's
+        face = body.region_mask("face").nonzero()[:, 0].numpy()
+        vidx = np.concatenate([vidx, face[np.linspace(0, len(face) - 1, FACE_VERTICES).round().astype(int)]])
+    rig = FitRig(model, body, names, cfg.shape_step, vidx)
     out = [PhotoFit(p.id, None, None, reason="too few keypoints") for p in photos]
     if usable:
         sel = [photos[i] for i in usable]
@@ -175,7 +181,7 @@ def fit_album(model: BodyModel, shape: dict[str, float], canonical: CanonicalPos
                                  hyp.pose.view(N, H, -1), hyp.f.view(N, H)[:, 0], cfg.yaw_starts, cfg.hypothesis_margin,
                                  cfg.max_colour_disagreement, cfg.mask_resolution, cfg.colour_min_turn_deg)
         batch = hyp.select(torch.arange(N) * H + best)
-        batch.face_w = _close_up_face_widths(sel, cfg)
+        batch.face_w = face_w
         sils = Silhouettes([p.mask for p in sel], [(p.width, p.height) for p in sel], cfg.mask_resolution, cfg.contour_points, rng)
         body, rig = _refine(model, body, rig, names, batch, sils, held, cfg)
         fits = _report(rig, sel, batch, best, ruled, cfg)
@@ -268,7 +274,7 @@ def _refine(model: BodyModel, body: Body, rig: FitRig, names: list[str], b: _Bat
             rig = FitRig(model, body, names, cfg.shape_step, rig.vidx.numpy())
         base = torch.tensor([shape[n] for n in names], dtype=torch.float64)
         # optimise in metres of mean vertex motion (over the silhouette's vertices): parameters differ in effect by 100x
-        sens = rig.jac[0][:, :-FACE_VERTICES].norm(dim=-1).mean(1).clamp(min=0.05) if names else torch.ones(0, dtype=torch.float64)
+        sens = rig.jac[0][:, :len(rig.vidx) - b.face_vertices()].norm(dim=-1).mean(1).clamp(min=0.05) if names else torch.ones(0, dtype=torch.float64)
         z = torch.zeros(len(names), dtype=torch.float64, requires_grad=True)
         value = lambda: torch.minimum(torch.maximum(base + z / sens, lo), hi)  # noqa: E731
 
@@ -298,10 +304,11 @@ def _refine_loss(rig: FitRig, b: _Batch, sils: Silhouettes, delta: torch.Tensor 
     R = b.rotation()
     per = _image_terms(j, b, R, cfg) + _pose_terms(rig, b.pose, cfg)
     vpix = project(v, R, b.trans, b.f, b.wh)
-    sil = torch.stack([sils.loss(n, vpix[n, :-FACE_VERTICES], float(b.size2d[n]), cfg.silhouette_scale) for n in range(len(b.f))])
+    n_sil = vpix.shape[1] - b.face_vertices()
+    sil = torch.stack([sils.loss(n, vpix[n, :n_sil], float(b.size2d[n]), cfg.silhouette_scale) for n in range(len(b.f))])
     total = (per + cfg.silhouette_weight * sil).sum()
-    if b.face_w is not None and bool((b.face_w > 0).any()):
-        x = vpix[:, -FACE_VERTICES:, 0]
+    if n_sil < vpix.shape[1]:
+        x = vpix[:, n_sil:, 0]
         ratio = (x.amax(1) - x.amin(1)).clamp(min=1.0) / b.face_w.clamp(min=1.0)
         total = total + cfg.face_box_weight * (torch.log(ratio).square() * (b.face_w > 0)).sum()
     return total
