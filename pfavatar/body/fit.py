@@ -316,9 +316,9 @@ def _refine_loss(rig: FitRig, b: _Batch, sils: Silhouettes, delta: torch.Tensor 
 
 def _close_up_face_widths(photos: list[PhotoInput], cfg: FitConfig) -> torch.Tensor:
     """(N,) the detected face box's width in each face close-up (a face box and no keypoint below
-    the shoulders), 0 elsewhere and with the term off: there the detector's neck, shoulders and ears are guesses 10-15 cm
-    off that shrink the fitted head, while a face box is measured (on synth5 the true face spans
-    0.9-1.0 x its box's width in close-ups, the fitted one 0.56-0.75)."""
+    the shoulders), 0 elsewhere and with the term off. There the detector's neck, shoulders and
+    ears are guesses 8-15 cm off that shrink the fitted head, while a face box is measured (on
+    synth5 the true face spans 0.9-1.0 x its box's width in close-ups, the fitted one 0.56-0.75)."""
     return torch.tensor([p.face_box[2] - p.face_box[0] if cfg.face_box_weight and p.face_box is not None
                          and not (np.asarray(p.keypoints)[list(BELOW_SHOULDERS), 2] >= cfg.min_confidence).any() else 0.0
                          for p in photos], dtype=torch.float64)
