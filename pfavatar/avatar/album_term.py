@@ -6,8 +6,9 @@ photos the fit marked usable, and prepares each one's pixel maps (`PhotoSource`)
 `loss` draws rays from a few photos, renders them through the canonical field and returns a
 photometric term on person pixels, a silhouette term (person vs background near the body),
 an opacity term that pushes every ray to be either empty or opaque (a crisp surface, not a
-haze), and a surface-colour term: the field's colour at the exact canonical surface point
-each person pixel shows, which converges in a fraction of the steps ray rendering needs.
+haze), a surface-colour term: the field's colour at the exact canonical surface point
+each person pixel shows, which converges in a fraction of the steps ray rendering needs, and
+optionally a fill term on the surface no trained photo saw (`pfavatar.avatar.surface_fill`).
 
 Each photo's learned colour transform, camera and pose corrections (`PhotoParams`) sit between
 the field and that photo's pixels in both colour terms. `holdout` photos, those whose surface the
@@ -29,6 +30,7 @@ from annotated_types import Ge, Interval
 
 from pfavatar.avatar.photo_params import AppearanceConfig, PhotoParams, RefineConfig
 from pfavatar.avatar.photo_rays import PERSON, PhotoSource, RayBatch, composite_rays
+from pfavatar.avatar.surface_fill import SurfaceFill, seen_colours
 from pfavatar.body.coverage import MAX_SIDE, redundant_photos
 from pfavatar.body.album_fit import AlbumFit
 from pfavatar.body.outfit_regions import limb_labels
@@ -55,12 +57,15 @@ class AlbumConfig:
     photos_per_step: Count = 4  # photos a step's rays are drawn from (a step costs the same for any album size)
     background_fraction: Annotated[float, Interval(ge=0, lt=1)] = 0.3  # share of a step's rays from background pixels near the body
     colour_loss: Literal["l1", "l2"] = "l2"  # l2: the mean of conflicting photos (blends a misregistered pattern), l1: their median (sharper, picks one photo's misplaced stripe)
+    photo_vote: Literal["pixels", "area"] = "pixels"  # pixels: every photo's samples count alike, so a close-up, whose pixels crowd onto a small part of the body, outvotes the full-body photos there; area: each photo's samples weigh the body surface it shows, one vote per photo per unit of surface
     photo_weight: NonNegative = 1.0  # weight of the photometric term on rendered person rays
     silhouette_weight: NonNegative = 2.0  # weight of the silhouette term
     opacity_weight: NonNegative = 0.0  # weight of the binary-opacity term (ray alpha pushed to 0 or 1)
     prior_weight: NonNegative = 1.0  # weight of keeping the density at the fitted body's prior (squared learned residual at the samples)
     surface_weight: NonNegative = 1.0  # weight of the surface-colour term (field colour at the canonical point a person pixel shows)
-    surface_points_per_step: Count = 4096  # surface points of that term per step
+    surface_points_per_step: Count = 4096  # surface points of that term per step (and of the fill term)
+    fill_weight: NonNegative = 0.0  # weight of holding the field's colour on surface no trained photo saw to the nearest seen colour of the same garment and limb (`pfavatar.avatar.surface_fill`; 0 = off)
+    fill_smooth: NonNegative = 0.05  # seen colours are averaged over this radius (m) before they fill: a pattern's phase does not carry around the body, its mean colour does
     holdout: NonNegativeInt = 2  # usable photos left out of every album term (those whose surface the other photos see best) and scored by the render stage (0 = none)
     appearance: AppearanceConfig = field(default_factory=AppearanceConfig)
     refine: RefineConfig = field(default_factory=RefineConfig)
@@ -77,6 +82,21 @@ def holdout_ids(fit: AlbumFit, photos: list[dict], results_root: Path, k: int) -
         scale = min(1.0, MAX_SIDE / max(W, H))
         masks[s["id"]] = read_image(results_root / s["mask"], "gray", (max(1, round(W * scale)), max(1, round(H * scale))))
     return redundant_photos(fit, masks, k)
+
+
+def photo_votes(sources: list[PhotoSource], mode: str) -> np.ndarray:
+    """(P,) each photo's weight per colour sample, mean 1. A step draws the same number of
+    samples from each photo it picks, so under `area` a photo's weight is the canonical surface
+    area its person pixels show: every photo then has the same say per unit of body surface it
+    saw (a close-up spreads its samples over the head and shoulders only)."""
+    if mode == "pixels" or not sources:
+        return np.ones(len(sources))
+    area = []
+    for src in sources:
+        v = src.space.canonical_vertices[src.space.faces[np.unique(src.surface_face)]]
+        area.append(0.5 * np.linalg.norm(np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]), axis=1).sum())
+    area = np.asarray(area)
+    return area / max(area.mean(), 1e-12)
 
 
 @dataclass
@@ -98,6 +118,13 @@ class AlbumTerm:
         centres = np.array([e.source.posed.mean(0) for e in entries]).reshape(-1, 3)
         self.params = PhotoParams(len(entries), centres, cfg.appearance, cfg.refine, body, [e.pose for e in entries])
         self.joint_names = body.joint_names if body is not None else []
+        self.vote = torch.as_tensor(photo_votes([e.source for e in entries], cfg.photo_vote), dtype=torch.float32)
+        self.fill = None
+        if cfg.fill_weight > 0 and body is not None and entries:
+            colours, weight = seen_colours(len(body.vertices), body.faces.numpy(), [e.source for e in entries])
+            self.fill = SurfaceFill(body, colours, weight, cfg.fill_smooth)
+            log.info("surface fill: %.0f%% of the body's vertices seen by the trained photos, %d triangles filled",
+                     100 * self.fill.seen_share, len(self.fill))
 
     def __len__(self) -> int:
         return sum(len(e.source.person_idx) for e in self.entries)
@@ -171,6 +198,11 @@ class AlbumTerm:
         """Per-ray colour error of (N, 3) differences."""
         return diff.abs().sum(-1) if self.cfg.colour_loss == "l1" else diff.square().sum(-1)
 
+    def _voted(self, err: torch.Tensor, photo: torch.Tensor) -> torch.Tensor:
+        """The mean of per-sample errors `err` (N,), each weighted by its photo's vote (`photo_votes`)."""
+        w = self.vote[photo].to(err.device)
+        return (w * err).sum() / w.sum().clamp(min=1e-12)
+
     def _surface(self, field_fn, generator: torch.Generator) -> torch.Tensor | None:
         """The surface-colour term: the field's colour at canonical surface points, through each
         photo's colour transform, against the photo's colour where its (refined) camera sees them
@@ -192,9 +224,9 @@ class AlbumTerm:
             photo.append(torch.full((n,), i, dtype=torch.long))
         if not pts:
             return None
-        dev = self.device
-        colour = self.params.colour(torch.cat(photo).to(dev), field_fn(torch.cat(pts).to(dev))[1].float())
-        return self._colour(colour - torch.cat(target).to(dev)).mean()
+        dev, photo = self.device, torch.cat(photo)
+        colour = self.params.colour(photo.to(dev), field_fn(torch.cat(pts).to(dev))[1].float())
+        return self._voted(self._colour(colour - torch.cat(target).to(dev)), photo)
 
     def loss(self, field_fn, generator: torch.Generator) -> dict[str, torch.Tensor]:
         """Photometric (person pixels, over a random background), silhouette, opacity, prior and
@@ -219,7 +251,7 @@ class AlbumTerm:
         person = b.label == PERSON
         coloured = person & b.trusted
         over = color + (1 - alpha[:, None]) * bg
-        photometric = self._colour(over - b.rgb.to(dev))[coloured].mean() if coloured.any() else alpha.sum() * 0
+        photometric = self._voted(self._colour(over - b.rgb.to(dev))[coloured], photo[coloured]) if coloured.any() else alpha.sum() * 0
         silhouette = ((alpha - person.float().to(dev)) ** 2).mean()
         a = alpha.clamp(1e-4, 1 - 1e-4)
         opacity = -(a * a.log() + (1 - a) * (1 - a).log()).mean()
@@ -230,6 +262,9 @@ class AlbumTerm:
             surface = self._surface(field_fn, generator)
             if surface is not None:
                 terms["surface"] = surface
+        if self.fill is not None and len(self.fill):
+            pts, target = self.fill.sample(self.cfg.surface_points_per_step, generator)
+            terms["fill"] = self._colour(field_fn(pts.to(dev))[1].float() - target.to(dev)).mean()
         if self.cfg.appearance.mode != "off":
             terms["appearance"] = self.cfg.appearance.weight * self.params.colour_prior()
         if self.cfg.refine.enabled:

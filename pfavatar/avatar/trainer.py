@@ -222,6 +222,7 @@ class BoothAvatar:
             loss = loss + w_album * (cfg.album.photo_weight * terms["photo"] + cfg.album.silhouette_weight * terms["silhouette"]
                                      + cfg.album.opacity_weight * terms["opacity"]
                                      + cfg.album.surface_weight * terms.get("surface", 0.0)
+                                     + cfg.album.fill_weight * terms.get("fill", 0.0)
                                      + cfg.album.prior_weight * terms.get("prior", 0.0)
                                      + terms.get("appearance", 0.0) + terms.get("camera", 0.0) + terms.get("pose", 0.0))
             row.update({k: v.detach() for k, v in terms.items()})

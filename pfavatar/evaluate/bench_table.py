@@ -37,6 +37,8 @@ FIGURES: dict[str, tuple[str, tuple[str, ...], str]] = {
     "holdout_lpips": ("{avatar}/evaluation.json", ("holdout", "avatar", "mean", "lpips"), "{:.3f}"),
     "holdout_coverage": ("{avatar}/evaluation.json", ("holdout", "avatar", "mean", "coverage"), "{:.3f}"),
     "holdout_psnr_covered": ("{avatar}/evaluation.json", ("holdout", "avatar", "mean", "psnr_covered"), "{:.2f}"),
+    "holdout_unseen": ("{avatar}/evaluation.json", ("holdout", "avatar", "mean", "unseen"), "{:.3f}"),
+    "holdout_psnr_unseen": ("{avatar}/evaluation.json", ("holdout", "avatar", "mean", "psnr_unseen"), "{:.2f}"),
     "holdout_body_psnr": ("{avatar}/evaluation.json", ("holdout", "body_init", "mean", "psnr"), "{:.2f}"),
     "pa_mpjpe_mm": ("{bodyfit}/fit_accuracy.json", ("mean", "pa_mpjpe_mm"), "{:.1f}"),
     "pa_mpjpe_seen_mm": ("{bodyfit}/fit_accuracy.json", ("mean", "pa_mpjpe_seen_mm"), "{:.1f}"),
@@ -161,7 +163,8 @@ def to_markdown(rows: list[Row], title: str) -> str:
              "Scores against the synthetic ground truth (avatar: 4 canonical GT views, full image, union of masks "
              "and PuzzleAvatar's protocol; body fit: album photos); gain = avatar minus its untextured fitted body; "
              "holdout_*: held-out album photos inside their person masks (no ground truth needed; coverage: the share "
-             "of the mask the render reaches, psnr_covered: the PSNR there); "
+             "of the mask the render reaches, psnr_covered: the PSNR there; unseen: the share showing surface no trained "
+             "photo saw, psnr_unseen: the PSNR there); "
              "wall time per stage in seconds. n/a = not available."]
     for track in dict.fromkeys(r["track"] for r in rows):
         if track:

@@ -9,7 +9,10 @@ the means of their per-pixel maps over the mask (as the `union` protocol of
 small or off to one side), the white background is scored against the photo and dominates the
 PSNR whatever the texture: `coverage` (the share of the mask the render covers) and
 `psnr_covered` (PSNR over the covered part) tell a registration error from a texture one; read
-them together, as a render that covers little can score well on what it does cover. A held-out
+them together, as a render that covers little can score well on what it does cover. `unseen`
+(the share of the mask where the fitted body shows surface no trained photo saw,
+`pfavatar.body.coverage`) and `psnr_unseen` (the PSNR there) score what the avatar had to
+invent rather than copy: the back of an album of front views. A held-out
 photo has no learned colour transform: the avatar renders with the identity, as it does
 everywhere. The untextured fitted body is scored the same way, so the avatar's gain over its
 starting point is visible on real albums too.
@@ -21,44 +24,67 @@ import json
 from pathlib import Path
 
 import numpy as np
+import torch
 
 from pfavatar.avatar.animation import Avatar, render_posed
 from pfavatar.avatar.posed import PosedRenderConfig
+from pfavatar.body.album_fit import AlbumFit, PhotoFit
 from pfavatar.body.camera import Camera
-from pfavatar.body.model import Pose
+from pfavatar.body.coverage import observed_faces
+from pfavatar.body.model import Body, Pose
+from pfavatar.body.raster import rasterize
 from pfavatar.evaluate.metrics import LpipsVgg, lpips_map, psnr, ssim_map
 from pfavatar.io.images import read_image
 
-METRICS = ("psnr", "ssim", "lpips", "coverage", "psnr_covered")
+METRICS = ("psnr", "ssim", "lpips", "coverage", "psnr_covered", "unseen", "psnr_unseen")
 
 
 def masked_scores(pred: np.ndarray, opacity: np.ndarray, photo: np.ndarray, mask: np.ndarray,
-                  lpips: LpipsVgg | None = None) -> dict:
+                  lpips: LpipsVgg | None = None, unseen: np.ndarray | None = None) -> dict:
     """PSNR, SSIM and LPIPS (None without the network) of `pred` against `photo` (HxWx3 in [0, 1])
     inside `mask` (HxW bool); the share of the mask where the render's `opacity` (HxW) exceeds
-    one half, and the PSNR there (nan where it covers nothing)."""
+    one half, and the PSNR there (nan where it covers nothing); the same for the `unseen` pixels
+    (HxW bool: surface no trained photo saw; none when not given)."""
     _, s_map = ssim_map(pred, photo)
     covered = mask & (np.asarray(opacity) > 0.5)
+    unseen = mask & (np.zeros_like(mask) if unseen is None else np.asarray(unseen, bool))
+    share = max(int(mask.sum()), 1)
     return {"psnr": psnr(pred, photo, mask=mask), "ssim": float(s_map[mask].mean()),
             "lpips": float(lpips_map(lpips, pred, photo)[mask].mean()) if lpips is not None else None,
-            "coverage": float(covered.sum() / max(int(mask.sum()), 1)), "psnr_covered": psnr(pred, photo, mask=covered)}
+            "coverage": float(covered.sum() / share), "psnr_covered": psnr(pred, photo, mask=covered),
+            "unseen": float(unseen.sum() / share), "psnr_unseen": psnr(pred, photo, mask=unseen)}
+
+
+def unseen_pixels(body: Body, pose: Pose, camera: Camera, seen: np.ndarray) -> np.ndarray:
+    """(H, W) bool at the camera's size: pixels where the posed body shows a triangle outside
+    `seen` (F,) bool."""
+    with torch.no_grad():
+        face = rasterize(camera, body.pose(pose).vertices, body.faces).face.numpy()
+    return (face >= 0) & ~seen[np.maximum(face, 0)]
 
 
 def held_out_photos(album_report: list[dict], fit: dict, samples: dict, data_root: Path, body, size: int = 0) -> list[dict]:
-    """{"id", "image", "mask" (bool), "pose", "camera"} of each photo BoothAvatar held out, at
-    longer side `size` (0: the album term's resolution, from album_report.json), with its fitted
-    pose and camera (fit.json)."""
+    """{"id", "image", "mask" (bool), "pose", "camera", "unseen"} of each photo BoothAvatar held
+    out, at longer side `size` (0: the album term's resolution, from album_report.json), with its
+    fitted pose and camera (fit.json) and the pixels showing surface no trained photo saw."""
     fits = {p["id"]: p for p in fit["photos"]}
     paths = {s["id"]: s for s in samples["samples"]}
+    held = [r for r in album_report if r.get("holdout")]
+    if not held:
+        return []
+    trained = [r["id"] for r in album_report if r.get("used") and not r.get("holdout")]
+    pose_of = {i: Pose.from_json(fits[i]["pose"], body.joint_names) for i in trained + [r["id"] for r in held]}
+    trained_fit = AlbumFit(body, [PhotoFit(i, pose_of[i], Camera.from_json(fits[i]["camera"]), used=True) for i in trained])
+    seen = observed_faces(trained_fit, {i: read_image(data_root / paths[i]["mask"], "gray") > 0.5 for i in trained})
     out = []
-    for row in (r for r in album_report if r.get("holdout")):
+    for row in held:
         W, H = int(row["width"]), int(row["height"])
         if size:
             W, H = max(8, round(W * size / max(W, H))), max(8, round(H * size / max(W, H)))
-        s, pf = paths[row["id"]], fits[row["id"]]
+        s, camera = paths[row["id"]], Camera.from_json(fits[row["id"]]["camera"]).resized(W, H)
         out.append({"id": row["id"], "image": read_image(data_root / s["image"], "rgb", (W, H)),
-                    "mask": read_image(data_root / s["mask"], "gray", (W, H)) > 0.5,
-                    "pose": Pose.from_json(pf["pose"], body.joint_names), "camera": Camera.from_json(pf["camera"]).resized(W, H)})
+                    "mask": read_image(data_root / s["mask"], "gray", (W, H)) > 0.5, "pose": pose_of[row["id"]],
+                    "camera": camera, "unseen": unseen_pixels(body, pose_of[row["id"]], camera, seen)})
     return out
 
 
@@ -68,9 +94,18 @@ def holdout_scores(avatar: Avatar, photos: list[dict], render_cfg, lpips: LpipsV
     rows = []
     for p in photos:
         out = render_posed(avatar, p["pose"], p["camera"], render_cfg, posed_cfg)
-        rows.append({"id": p["id"], **masked_scores(out["rgb"], out["opacity"], p["image"], p["mask"], lpips)})
-    mean = {k: None if not rows or any(r[k] is None for r in rows) else float(np.mean([r[k] for r in rows])) for k in METRICS}
-    return {"photos": rows, "mean": mean}
+        rows.append({"id": p["id"], **masked_scores(out["rgb"], out["opacity"], p["image"], p["mask"], lpips, p.get("unseen"))})
+    return {"photos": rows, "mean": {k: _mean([r[k] for r in rows]) for k in METRICS}}
+
+
+def _mean(values: list) -> float | None:
+    """The photos' mean of one score, over the photos that have it (a photo with no unseen pixel
+    has no psnr_unseen); None when a photo lacks the network or none has it."""
+    if not values or any(v is None for v in values):
+        return None
+    known = [v for v in values if not np.isnan(v)]
+    return float(np.mean(known)) if known else float("nan")
+
 
 
 def load_holdout_inputs(avatar_dir: Path, bodyfit_dir: Path, prep_dir: Path, body, size: int = 0) -> list[dict]:

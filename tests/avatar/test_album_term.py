@@ -2,9 +2,12 @@
 
 
 import numpy as np
+import pytest
 import torch
 
+from pfavatar.avatar import album_term
 from pfavatar.avatar.album_term import AlbumConfig, AlbumTerm
+from pfavatar.avatar.surface_fill import seen_colours
 from pfavatar.avatar.photo_rays import PhotoSource
 from pfavatar.avatar.render import load_gt, protocol_cameras
 from pfavatar.avatar.trainer import BoothAvatar, BoothAvatarConfig, TrainConfig, WeightsConfig, render_cameras
@@ -75,7 +78,8 @@ def test_holdout_keeps_the_only_view_of_a_side(album):
 
 
 def test_held_out_photos_never_reach_the_album_terms(album, small_nerf, monkeypatch):
-    """Every ray and surface point a step draws comes from a trained photo's source, never a held-out one's."""
+    """Every ray and surface point a step draws, and every colour the fill term carries, comes
+    from a trained photo's source, never a held-out one's."""
     root, _, fit = album
     drawn = []
     for name in ("rays", "surface"):
@@ -86,12 +90,20 @@ def test_held_out_photos_never_reach_the_album_terms(album, small_nerf, monkeypa
             return _original(self, *args, **kwargs)
 
         monkeypatch.setattr(PhotoSource, name, spy)
+    filled_from = []
+
+    def seen_spy(num_vertices, faces, sources):
+        filled_from.extend(id(s) for s in sources)
+        return seen_colours(num_vertices, faces, sources)
+
+    monkeypatch.setattr(album_term, "seen_colours", seen_spy)
     term = AlbumTerm.build(root / "samples.json", root, fit, AlbumConfig(holdout=1, rays_per_step=64, samples_per_ray=8,
-                                                                       surface_points_per_step=64))
+                                                                       surface_points_per_step=64, fill_weight=1.0))
     held = [r["id"] for r in term.report if r.get("holdout")]
     trained = {e.id for e in term.entries}
     assert len(held) == 1 and len(trained) == 3 and not trained & set(held)
     source_of = {id(e.source): e.id for e in term.entries}
+    assert {source_of.get(d) for d in filled_from} == trained  # the fill's colours: trained photos' only
     cfg = BoothAvatarConfig(train=TrainConfig(steps=6, resolution=32, checkpoint_every=0, validate_every=0),
                             weights=WeightsConfig(sds=0.0), album=term.cfg)
     trainer = BoothAvatar(cfg, small_nerf, fit.body, album=term)
@@ -157,3 +169,21 @@ def test_the_colour_losses_settle_at_the_mean_and_the_median_of_disagreeing_phot
         settled[kind] = colour.detach()
     assert torch.allclose(settled["l2"], torch.tensor(sum(shades) / 4), atol=0.03), settled
     assert ((settled["l1"] > 0.19) & (settled["l1"] < 0.31)).all(), settled
+
+
+def test_each_photo_votes_by_the_surface_it_shows():
+    """A close-up whose many pixels all fall on a quarter of the surface a full-body photo shows
+    votes a quarter as much per sample under `area`, and the same under `pixels`."""
+    from types import SimpleNamespace
+
+    from pfavatar.avatar.album_term import photo_votes
+
+    g = np.stack(np.meshgrid(np.arange(5.0), np.arange(5.0)), -1).reshape(-1, 2)
+    verts = np.concatenate([g, np.zeros((25, 1))], 1)
+    faces = np.array([[r * 5 + c, r * 5 + c + 1, r * 5 + c + 5] for r in range(4) for c in range(4)])
+    space = SimpleNamespace(canonical_vertices=verts, faces=faces)
+    full = SimpleNamespace(space=space, surface_face=np.arange(16).repeat(10))
+    close = SimpleNamespace(space=space, surface_face=np.arange(4).repeat(400))  # 10x the pixels on a quarter of it
+    votes = photo_votes([full, close], "area")
+    assert votes.mean() == pytest.approx(1.0) and votes[0] / votes[1] == pytest.approx(4.0)
+    assert photo_votes([full, close], "pixels").tolist() == [1.0, 1.0]

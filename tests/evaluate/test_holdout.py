@@ -5,7 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from pfavatar.evaluate.holdout import masked_scores
+from pfavatar.body.camera import Camera
+from pfavatar.body.model import Pose
+from pfavatar.evaluate.holdout import masked_scores, unseen_pixels
 
 
 def test_scores_count_only_the_person_mask():
@@ -36,3 +38,27 @@ def test_a_render_that_misses_part_of_the_person_is_told_from_a_wrong_texture():
     assert wrong["psnr_covered"] == pytest.approx(20.0, abs=1e-3) and wrong["coverage"] == pytest.approx(0.5)
     nothing = masked_scores(pred, np.zeros((48, 32)), photo, mask)
     assert nothing["coverage"] == 0.0 and math.isnan(nothing["psnr_covered"])
+
+
+def test_the_surface_no_trained_photo_saw_is_scored_apart():
+    """Trained photos saw the body's front only: seen from the back, nearly all of it is unseen;
+    seen from the front, nearly none. The unseen pixels get their own PSNR."""
+    from pfavatar.body.config import build_body
+
+    body = build_body()
+    v, f = body.vertices.numpy(), body.faces.numpy()
+    n = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    front = n[:, 2] > 0
+    centre = tuple(v.mean(0))
+    shown = {}
+    for yaw in (0.0, 180.0):
+        cam = Camera.orbit(yaw, 0.0, 2.4, 50.0, 48, 64, target=centre)
+        shown[yaw] = unseen_pixels(body, Pose.from_json({}, body.joint_names), cam, front)
+    person = unseen_pixels(body, Pose.from_json({}, body.joint_names), cam, np.zeros(len(f), bool))
+    assert person.sum() > 200
+    assert shown[180.0].sum() > 0.9 * person.sum() and shown[0.0].sum() < 0.1 * person.sum()
+    photo = np.full((64, 48, 3), 0.5, np.float32)
+    pred = np.where(shown[180.0][..., None], photo + 0.1, photo).astype(np.float32)  # right where seen, 0.1 off where invented
+    s = masked_scores(pred, np.ones((64, 48)), photo, person, unseen=shown[180.0])
+    assert s["unseen"] > 0.9 and s["psnr_unseen"] == pytest.approx(20.0, abs=1e-3)
+    assert masked_scores(photo, np.ones((64, 48)), photo, person)["unseen"] == 0.0
