@@ -119,8 +119,8 @@ def summary_lines(samples: dict, src: Path, evaluation: dict, coverage: dict) ->
         if k != "unavailable":
             m = v["mean"]
             lines.append(f"held-out photos, {k}: PSNR in the person mask {m['psnr']:.2f} dB  SSIM {m['ssim']:.3f}  "
-                         f"(the render covers {100 * m['coverage']:.0f} % of the mask: {m['psnr_covered']:.2f} dB there; "
-                         f"{100 * m['unseen']:.0f} % shows surface no trained photo saw: {m['psnr_unseen']:.2f} dB there)")
+                         f"(render on {100 * m['coverage']:.0f} % of it: {m['psnr_covered']:.2f} dB; "
+                         f"{100 * m['unseen']:.0f} % unseen by trained photos: {m['psnr_unseen']:.2f} dB)")
     for k in ("avatar", "body_init", "configured_body_init"):
         if k in evaluation:
             m = evaluation[k]["mean"]
