@@ -31,7 +31,7 @@ from annotated_types import Ge, Interval
 from pfavatar.avatar.photo_params import AppearanceConfig, PhotoParams, RefineConfig
 from pfavatar.avatar.photo_rays import PERSON, PhotoSource, RayBatch, composite_rays
 from pfavatar.avatar.surface_fill import SurfaceFill, seen_colours
-from pfavatar.body.coverage import MAX_SIDE, redundant_photos
+from pfavatar.body.coverage import MAX_SIDE, redundant_photos, triangle_areas
 from pfavatar.body.album_fit import AlbumFit
 from pfavatar.body.outfit_regions import limb_labels
 from pfavatar.body.model import Body, Pose
@@ -91,11 +91,8 @@ def photo_votes(sources: list[PhotoSource], mode: str) -> np.ndarray:
     saw (a close-up spreads its samples over the head and shoulders only)."""
     if mode == "pixels" or not sources:
         return np.ones(len(sources))
-    area = []
-    for src in sources:
-        v = src.space.canonical_vertices[src.space.faces[np.unique(src.surface_face)]]
-        area.append(0.5 * np.linalg.norm(np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]), axis=1).sum())
-    area = np.asarray(area)
+    area = np.array([triangle_areas(src.space.canonical_vertices, src.space.faces[np.unique(src.surface_face)]).sum()
+                     for src in sources])
     return area / max(area.mean(), 1e-12)
 
 

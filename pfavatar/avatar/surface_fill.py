@@ -20,6 +20,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 
+from pfavatar.body.coverage import triangle_areas
 from pfavatar.body.model import PARTS, Body
 from pfavatar.body.outfit_regions import OUTFIT_REGIONS, limb_labels, outfit_mask
 
@@ -98,9 +99,8 @@ class SurfaceFill:
         faces = body.faces.numpy()
         unseen = ~seen[faces].any(1)  # no corner seen: the surface-colour term never reaches it
         v = body.vertices.numpy().astype(np.float64)
-        tri = v[faces[unseen]]
-        area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
-        self.triangles = torch.as_tensor(tri, dtype=torch.float32)  # (U, 3, 3)
+        area = triangle_areas(v, faces[unseen])
+        self.triangles = torch.as_tensor(v[faces[unseen]], dtype=torch.float32)  # (U, 3, 3)
         self.colours = torch.as_tensor(fill[faces[unseen]], dtype=torch.float32)  # (U, 3, 3) corner colours
         self.area = torch.as_tensor(area / max(area.sum(), 1e-12), dtype=torch.float64)
 

@@ -23,6 +23,12 @@ SIDES = ("front", "back", "sides")
 MAX_SIDE = 256  # photos are rasterized at most this large: coverage needs no more
 
 
+def triangle_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(F,) the area of each triangle of `vertices` (V, 3) indexed by `faces` (F, 3)."""
+    v = np.asarray(vertices, np.float64)[faces]
+    return 0.5 * np.linalg.norm(np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]), axis=1)
+
+
 def _face_geometry(body: Body) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per canonical triangle: area, region index, side index."""
     v = body.vertices.numpy().astype(np.float64)

@@ -16,7 +16,8 @@ from pfavatar.testing.accelerator import StandinAccelerator
 PARAMS = {"train": {"steps": 3, "checkpoint_every": 1, "validate_every": 1, "log_every": 1, "validation_size": 16,
                     "resolution": 16, "unet_resolution": 64, "seed": 5},
           "geo": {"num_points": 500, "batch": 128}, "weights": {"sds": 0.01}, "personalized": False,
-          "album": {"rays_per_step": 64, "samples_per_ray": 8, "surface_points_per_step": 64}}
+          "album": {"rays_per_step": 64, "samples_per_ray": 8, "surface_points_per_step": 64, "photo_vote": "area",
+                    "fill_weight": 1.0}}  # the optional album terms too
 KILL_AT = 2  # the first stand-in run is killed after step 2 (checkpoint at step 2), resumed, and runs step 2
 MAX_SYNCS_PER_STEP = 3
 
