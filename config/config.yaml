@@ -396,6 +396,7 @@ boothavatar:                # stage 2: distil the canonical NeRF avatar -> booth
     background_fraction: 0.3  # share of a step's rays from background pixels near the body
     colour_loss: l2         # l2: the mean of conflicting photos (blends a misregistered pattern; predicts held-out photos better) | l1: their median (sharper, picks one photo's misplaced stripe)
     photo_vote: pixels      # pixels: every photo's colour samples count alike (a close-up, its pixels crowded onto the head and shoulders, outvotes the full-body photos there) | area: each photo's samples weigh the body surface it shows, one vote per photo per unit of surface
+    close_ups: all          # all: a face close-up (the fit's facing.close_up) teaches wherever its mask is | head: only on and near the fitted head (below the chin its fit rests on the neck and shoulders the detector guessed, 6-13 % of the image height off on synth5)
     photo_weight: 1.0       # photometric term on rendered person rays
     silhouette_weight: 2.0  # silhouette term: ray alpha vs person / background
     opacity_weight: 0.0     # binary-opacity term: each ray's alpha pushed to 0 or 1
@@ -404,7 +405,7 @@ boothavatar:                # stage 2: distil the canonical NeRF avatar -> booth
     surface_points_per_step: 4096  # surface points of that term per step (and of the fill term)
     fill_weight: 0.0        # fill term: the field's colour on surface no trained photo saw held to the nearest seen colour of the same garment and limb (0 = off)
     fill_smooth: 0.05       # seen colours are averaged over this radius (m) before they fill: a pattern's phase does not carry around the body, its mean colour does
-    holdout: 2              # usable photos left out of every album term (those whose surface the other photos see best: never the only back view) and predicted by the avatar in the render stage: evaluation.json `holdout`, the quality figure without ground truth (0 = none)
+    holdout: 2              # usable photos left out of every album term (those whose surface the other photos see best: never the only back view, a face close-up only when nothing else can be) and predicted by the avatar in the render stage: evaluation.json `holdout`, the quality figure without ground truth (0 = none)
     appearance:             # per-photo colour transform of the rendered colour in the photometric and surface-colour terms (the canonical avatar renders with the identity)
       mode: gain_bias       # off | gain_bias (per-channel gain + bias) | affine (3x3 matrix + bias)
       weight: 1.0           # prior toward the identity: squared deviation of matrix and bias, mean over photos

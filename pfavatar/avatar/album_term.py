@@ -58,6 +58,7 @@ class AlbumConfig:
     background_fraction: Annotated[float, Interval(ge=0, lt=1)] = 0.3  # share of a step's rays from background pixels near the body
     colour_loss: Literal["l1", "l2"] = "l2"  # l2: the mean of conflicting photos (blends a misregistered pattern), l1: their median (sharper, picks one photo's misplaced stripe)
     photo_vote: Literal["pixels", "area"] = "pixels"  # pixels: every photo's samples count alike, so a close-up, whose pixels crowd onto a small part of the body, outvotes the full-body photos there; area: each photo's samples weigh the body surface it shows, one vote per photo per unit of surface
+    close_ups: Literal["all", "head"] = "all"  # all: a face close-up (the fit's `facing.close_up`) teaches wherever its mask is; head: only on and near the fitted head (below the chin its fit rests on the neck and shoulders the detector guessed, 6-13 % of the image height off on synth5)
     photo_weight: NonNegative = 1.0  # weight of the photometric term on rendered person rays
     silhouette_weight: NonNegative = 2.0  # weight of the silhouette term
     opacity_weight: NonNegative = 0.0  # weight of the binary-opacity term (ray alpha pushed to 0 or 1)
@@ -66,7 +67,7 @@ class AlbumConfig:
     surface_points_per_step: Count = 4096  # surface points of that term per step (and of the fill term)
     fill_weight: NonNegative = 0.0  # weight of holding the field's colour on surface no trained photo saw to the nearest seen colour of the same garment and limb (`pfavatar.avatar.surface_fill`; 0 = off)
     fill_smooth: NonNegative = 0.05  # seen colours are averaged over this radius (m) before they fill: a pattern's phase does not carry around the body, its mean colour does
-    holdout: NonNegativeInt = 2  # usable photos left out of every album term (those whose surface the other photos see best) and scored by the render stage (0 = none)
+    holdout: NonNegativeInt = 2  # usable photos left out of every album term (those whose surface the other photos see best, a face close-up only when nothing else can be) and scored by the render stage (0 = none)
     appearance: AppearanceConfig = field(default_factory=AppearanceConfig)
     refine: RefineConfig = field(default_factory=RefineConfig)
 
@@ -138,6 +139,7 @@ class AlbumTerm:
         photos = [s for s in data["samples"] if s.get("kind", "photo") == "photo"]
         held = set(holdout_ids(fit, [s for s in photos if s["id"] in fits and fits[s["id"]].used], results_root, cfg.holdout))
         face_limbs = limb_labels(body).numpy()[body.faces[:, 0]] if cfg.edge_margin > 0 else None
+        head_faces = body.region_mask("head")[body.faces].all(1).numpy() if cfg.close_ups == "head" else None
         entries, report = [], []
         for s in photos:
             row = {"id": s["id"], "used": False}
@@ -156,11 +158,14 @@ class AlbumTerm:
             image = read_image(results_root / s["image"], "rgb", (W, H))
             mask = read_image(results_root / s["mask"], "gray", (W, H))
             space = PosedSpace.of(body, pf.pose, cfg.max_distance, cfg.round_trip_tolerance)
-            src = PhotoSource(image, mask, pf.camera.resized(W, H), space, cfg.dilate_px, cfg.edge_margin, face_limbs)
+            keep = head_faces if head_faces is not None and pf.facing.get("close_up") else None
+            src = PhotoSource(image, mask, pf.camera.resized(W, H), space, cfg.dilate_px, cfg.edge_margin, face_limbs, keep)
             if not len(src.person_idx):
                 row["reason"] = "no person pixel near the fitted body"
                 report.append(row)
                 continue
+            if keep is not None:
+                row["taught"] = "head"
             row.update(used=True, width=W, height=H, person_rays=int(len(src.person_idx)),
                        background_rays=int(len(src.background_idx)), mask_coverage=round(src.mask_coverage, 3))
             entries.append(PhotoEntry(s["id"], src, image, mask, pf.pose))

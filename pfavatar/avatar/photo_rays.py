@@ -42,6 +42,7 @@ from pfavatar.body.posed_space import PosedSpace
 from pfavatar.body.raster import rasterize
 
 PERSON, BACKGROUND, UNKNOWN = 1, 0, -1
+KEEP_MARGIN = 0.03  # a photo's kept faces reach this far beyond their fitted silhouette (x the image height): fit error, hair
 
 
 @dataclass
@@ -72,13 +73,15 @@ class PhotoSource:
     """One fitted photo's pixel maps and posed body, ready to sample rays from."""
 
     def __init__(self, image: np.ndarray, mask: np.ndarray, camera: Camera, space: PosedSpace, dilate_px: int,
-                 edge_margin: float = 0.0, face_limbs: np.ndarray | None = None):
+                 edge_margin: float = 0.0, face_limbs: np.ndarray | None = None, keep_faces: np.ndarray | None = None):
         """image HxWx3 in [0,1], mask HxW in [0,1] and camera all at the working resolution;
         `space`: the fitted posed body (its cut-off is the rays' `max_distance`). Person pixels
         where the fitted body is the front-most surface also get their exact canonical surface
         point (`surface_points`); those within `edge_margin` (m, at the body's depth) of a seam
         between two limbs (`face_limbs`: each face's limb, `limb_labels`) or a depth step of the
-        fitted body are not `trusted` for colour and have none."""
+        fitted body are not `trusted` for colour and have none. With `keep_faces` (bool per face),
+        person pixels farther than `KEEP_MARGIN` of the image height from those faces' silhouette
+        are "unknown": the photo teaches nothing there."""
         H, W = mask.shape
         max_distance = space.max_distance
         self.camera, self.space = camera, space
@@ -108,14 +111,21 @@ class PhotoSource:
         near_body = cv2.dilate(sil, np.ones((2 * dilate_px + 1, 2 * dilate_px + 1), np.uint8)) > 0
         person = mask > 0.5
         label = np.where(person, PERSON, np.where(near_body, UNKNOWN, BACKGROUND))
+        faces = space.faces
+        frags = rasterize(camera, torch.as_tensor(self.posed, dtype=torch.float32), torch.as_tensor(faces))
+        if keep_faces is not None:
+            face_map = frags.face.numpy()
+            kept = ((face_map >= 0) & keep_faces[np.maximum(face_map, 0)]).astype(np.uint8)
+            m = max(1, round(KEEP_MARGIN * H))
+            kept = cv2.dilate(kept, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * m + 1, 2 * m + 1))) > 0
+            label = np.where(person & ~kept, UNKNOWN, label)
+            person &= kept  # the part of the mask this photo teaches
         self.label = label.reshape(-1).astype(np.int8)
         flat_band = band.reshape(-1)
         self.person_idx = np.flatnonzero((self.label == PERSON) & flat_band).astype(np.int32)
         self.background_idx = np.flatnonzero((self.label == BACKGROUND) & flat_band).astype(np.int32)
         self.mask_coverage = float(len(self.person_idx) / max(1, int(person.sum())))  # mask pixels the body reaches
         self.silhouette = sil > 0
-        faces = space.faces
-        frags = rasterize(camera, torch.as_tensor(self.posed, dtype=torch.float32), torch.as_tensor(faces))
         limbs = np.zeros(len(faces), np.int64) if face_limbs is None else face_limbs
         radius = int(np.ceil(edge_margin * f / max(z, 1e-3))) if edge_margin > 0 else -1
         self.trusted = ~seams(frags.face.numpy(), frags.depth.numpy(), limbs, radius).reshape(-1)

@@ -79,15 +79,20 @@ def redundant_photos(fit: AlbumFit, masks: dict[str, np.ndarray], k: int, keep: 
     """`k` used photos whose surface the other photos see best, chosen greedily (sorted by id):
     each in turn is the photo whose absence leaves the least surface area seen by no photo.
     Holding these out scores the avatar on views it could have learned, without taking away
-    the only photo of the back. At least `keep` photos are left."""
+    the only photo of the back. At least `keep` photos are left. A face close-up (the fit's
+    `facing.close_up`) is held out only when no other photo can be: its fit rests on the neck
+    and shoulders the detector guessed, and the head it shows is what every photo sees, so
+    scoring it would measure its own fit more than the avatar."""
     area, _, _ = _face_geometry(fit.body)
     faces = photo_faces(fit, masks)
+    close_ups = {p.id for p in fit.photos if p.facing.get("close_up")}
     left = sorted(faces)
     count = np.sum([faces[i] for i in left], axis=0) if left else np.zeros(len(area))
     chosen = []
     while len(chosen) < k and len(left) > keep:
-        lost = [float(area[faces[i] & (count == 1)].sum()) for i in left]
-        pick = left[int(np.argmin(lost))]  # argmin takes the first of ties: the smallest id
+        pool = [i for i in left if i not in close_ups] or left
+        lost = [float(area[faces[i] & (count == 1)].sum()) for i in pool]
+        pick = pool[int(np.argmin(lost))]  # argmin takes the first of ties: the smallest id
         chosen.append(pick)
         left.remove(pick)
         count = count - faces[pick]

@@ -75,6 +75,11 @@ def test_holdout_keeps_the_only_view_of_a_side(album):
     assert len(held) == 2 and "b_back" not in held
     assert redundant_photos(album3, masks, 2) == held  # deterministic
     assert len(redundant_photos(album3, masks, 3)) == 2 and redundant_photos(album3, masks, 0) == []  # two are left to train on
+    close = AlbumFit(fit.body, [replace(p, facing={"close_up": True}) if p.id == held[0] else p for p in photos])
+    instead = redundant_photos(close, masks, 2)  # a face close-up is held out only when nothing else can be
+    assert len(instead) == 2 and held[0] not in instead and "b_back" not in instead
+    every = AlbumFit(fit.body, [replace(p, facing={"close_up": True}) for p in photos])
+    assert redundant_photos(every, masks, 2) == held
 
 
 def test_held_out_photos_never_reach_the_album_terms(album, small_nerf, monkeypatch):
@@ -187,3 +192,17 @@ def test_each_photo_votes_by_the_surface_it_shows():
     votes = photo_votes([full, close], "area")
     assert votes.mean() == pytest.approx(1.0) and votes[0] / votes[1] == pytest.approx(4.0)
     assert photo_votes([full, close], "pixels").tolist() == [1.0, 1.0]
+
+
+def test_a_close_up_kept_to_the_head_draws_fewer_rays_and_says_so(album):
+    root, _, fit = album
+    one = fit.photos[0].id
+    fit.photos[0].facing["close_up"] = True
+    try:
+        whole = AlbumTerm.build(root / "samples.json", root, fit, AlbumConfig(holdout=0))
+        head = AlbumTerm.build(root / "samples.json", root, fit, AlbumConfig(holdout=0, close_ups="head"))
+    finally:
+        del fit.photos[0].facing["close_up"]
+    rows = {r["id"]: r for r in head.report}
+    assert rows[one]["taught"] == "head" and all("taught" not in r for i, r in rows.items() if i != one)
+    assert rows[one]["person_rays"] < 0.5 * {r["id"]: r for r in whole.report}[one]["person_rays"]

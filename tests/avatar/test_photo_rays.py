@@ -111,3 +111,32 @@ def test_pixels_by_a_seam_teach_the_silhouette_but_no_colour():
     assert len(careful.surface_points) == len(plain.surface_points) - int((untrusted & (frags.face.numpy().reshape(-1) >= 0)).sum())
     batch = careful.rays(careful.person_idx, 4, torch.Generator().manual_seed(0))
     assert np.array_equal(batch.trusted.numpy(), careful.trusted[careful.person_idx])
+
+
+def test_kept_faces_leave_the_rest_of_a_close_up_unknown():
+    """A face close-up kept to the head: the shoulders and chest at the bottom of the frame are
+    neither person nor background rays and give no colour; the head's pixels still do."""
+    from pfavatar.avatar.photo_rays import UNKNOWN
+    from pfavatar.body.anny_model import AnnyModel
+
+    body = AnnyModel().build({})
+    pose = body.zero_pose()
+    top = float(body.vertices[:, 1].max())
+    cam = Camera.orbit(0, 0, 0.9, 40, 96, 128, target=(0, top - 0.2, 0))
+    frags = rasterize(cam, body.pose(pose).vertices, body.faces)
+    mask = (frags.face.numpy() >= 0).astype(np.float32)
+    img = np.full((128, 96, 3), 0.5, np.float32)
+    space = PosedSpace.of(body, pose, 0.04, 0.02)
+    head = body.region_mask("head")[body.faces].all(1).numpy()
+    whole = PhotoSource(img, mask, cam, space, 1)
+    kept = PhotoSource(img, mask, cam, space, 1, keep_faces=head)
+    face = frags.face.numpy().reshape(-1)
+    on_head = (face >= 0) & head[np.maximum(face, 0)]
+    low = np.zeros((128, 96), bool)
+    low[-10:] = True  # the frame's bottom rows: chest and shoulders, well away from the head
+    low = low.reshape(-1) & (mask.reshape(-1) > 0)
+    assert low.any() and on_head.sum() > 500
+    assert (kept.label[low] == UNKNOWN).all() and (whole.label[low] == PERSON).all()
+    assert (kept.label[on_head] == PERSON).all()
+    assert set(kept.person_idx) <= set(whole.person_idx) and len(kept.person_idx) < len(whole.person_idx)
+    assert head[kept.surface_face].mean() > 0.9  # its colours land on the head (the rest: within KEEP_MARGIN of it, the neck)
