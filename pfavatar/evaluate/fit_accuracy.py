@@ -11,6 +11,10 @@ synthetic album the true body, poses and cameras are known, so the fit is scored
   takes no colour from the fit;
 - `mpjpe_mm`: hip-centred error in each one's camera frame: articulation plus orientation;
 - `rotation_error_deg`: the body's global orientation seen from the camera, fitted vs true;
+- `obliquity_error_deg`: how far the fitted body is turned from square-on to its camera (facing
+  it or facing away, 0-90 degrees) minus how far the true body is: negative when the fit sees the
+  body squarer to the camera than it stands (a turned torso's keypoints look less foreshortened
+  to the detector than the joints are);
 - `silhouette_iou`: the fitted body through the fitted camera against the true full silhouette
   (what the album term's rays see);
 - `shape_vertex_error_mm`: canonical (A-pose) vertex distance, fitted vs true shape.
@@ -29,10 +33,11 @@ from pfavatar.body.anny_model import AnnyModel
 from pfavatar.body.camera import Camera
 from pfavatar.body.model import Body, CanonicalPose, Pose
 from pfavatar.body.raster import render_mesh
+from pfavatar.body.world import FRONT
 from pfavatar.pose.openpose import HIPS  # their midpoint is the root of MPJPE
 from pfavatar.synth.generator import photo_pose
 
-PHOTO_METRICS = ("pa_mpjpe_mm", "pa_mpjpe_seen_mm", "mpjpe_mm", "rotation_error_deg", "silhouette_iou")
+PHOTO_METRICS = ("pa_mpjpe_mm", "pa_mpjpe_seen_mm", "mpjpe_mm", "rotation_error_deg", "obliquity_error_deg", "silhouette_iou")
 
 
 def procrustes_align(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
@@ -51,6 +56,14 @@ def rotation_angle_deg(a: np.ndarray, b: np.ndarray) -> float:
     """Angle of the rotation taking 3x3 rotation `a` to `b`."""
     cos = (np.trace(a.T @ b) - 1.0) / 2.0
     return math.degrees(math.acos(float(np.clip(cos, -1.0, 1.0))))
+
+
+def obliquity_deg(orient: np.ndarray) -> float:
+    """How far a body with camera-frame orientation `orient` (3, 3) is turned from square-on to
+    the camera, about the vertical: 0 facing it or facing away, 90 in profile."""
+    f = orient @ FRONT
+    turn = abs(math.degrees(math.atan2(f[0], -f[2])))  # 0: facing the camera, 180: facing away
+    return min(turn, 180.0 - turn)
 
 
 def silhouette_iou(body: Body, pose: Pose, camera: Camera, silhouette: np.ndarray) -> float:
@@ -89,6 +102,7 @@ def photo_errors(fit_body: Body, fit_pose: Pose, fit_cam: Camera, true_body: Bod
         "pa_mpjpe_seen_mm": _pa_mpjpe_mm(fit_kp[seen], true_kp[seen]),
         "mpjpe_mm": 1000.0 * float(np.linalg.norm(fit_rel - true_rel, axis=1).mean()),
         "rotation_error_deg": rotation_angle_deg(fit_rot, true_rot),
+        "obliquity_error_deg": obliquity_deg(fit_rot) - obliquity_deg(true_rot),
         "silhouette_iou": silhouette_iou(fit_body, fit_pose, fit_cam, silhouette),
     }
 

@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from pfavatar.body.kinematics import rotvec_to_matrix
-from pfavatar.evaluate.fit_accuracy import fit_accuracy, procrustes_align
+from pfavatar.evaluate.fit_accuracy import fit_accuracy, obliquity_deg, procrustes_align
 from pfavatar.synth.generator import ground_truth_fit
 from pfavatar.synth.config import SynthConfig
 
@@ -42,10 +42,18 @@ def test_procrustes_removes_similarity():
     assert np.abs(procrustes_align(x, y) - y).max() < 1e-5
 
 
+def test_obliquity_is_the_turn_from_square_on():
+    """Camera frame: +z away from the camera, so a body whose front is -z faces it."""
+    facing = _rot([0.0, 1.0, 0.0], 180.0)  # the body's +Z front turned to -z
+    for deg, expected in ((0.0, 0.0), (30.0, 30.0), (-30.0, 30.0), (90.0, 90.0), (150.0, 30.0), (180.0, 0.0)):
+        assert obliquity_deg(_rot([0.0, 1.0, 0.0], deg) @ facing) == pytest.approx(expected, abs=1e-3), deg
+
+
 def test_ground_truth_scores_zero(truth):
     m = truth["mean"]
     assert [r["id"] for r in truth["photos"]] == IDS
     assert m["pa_mpjpe_mm"] < 1e-2 and m["mpjpe_mm"] < 1e-2 and m["rotation_error_deg"] < 0.1
+    assert abs(m["obliquity_error_deg"]) < 0.1
     assert m["shape_vertex_error_mm"] == 0.0 and m["silhouette_iou"] > 0.95
     assert (m["photos_fitted"], m["photos_used"], m["photos_unfitted"]) == (2, 2, 0)
 
