@@ -70,6 +70,27 @@ def test_camera_rotation_is_a_global_orientation_error(album, truth):
     assert m["mpjpe_mm"] > 20.0 and m["silhouette_iou"] < truth["mean"]["silhouette_iou"]
 
 
+def test_obliquity_error_is_the_fits_turn_from_square_on_minus_the_truths(album):
+    """Panning each fitted camera about its vertical turns the body in its view: the error is
+    the fitted obliquity minus the true one (negative: the fit stands squarer to the camera)."""
+    from pfavatar.evaluate.fit_accuracy import _placed
+    from pfavatar.synth.generator import load_body, photo_pose
+
+    body = load_body(album)
+    true_rot = {i: _placed(body, *photo_pose(album, body)[i])[2] for i in IDS}
+    for pan in (12.0, -12.0):
+        fit = ground_truth_fit(album, IDS)
+        for p in fit["photos"]:
+            w2c = np.array(p["camera"]["w2c"])
+            w2c[:3] = _rot([0.0, 1.0, 0.0], pan) @ w2c[:3]
+            p["camera"]["w2c"] = w2c.tolist()
+        for row in fit_accuracy(fit, album)["photos"]:
+            t = true_rot[row["id"]]
+            expected = obliquity_deg(_rot([0.0, 1.0, 0.0], pan) @ t) - obliquity_deg(t)
+            assert row["obliquity_error_deg"] == pytest.approx(expected, abs=0.05), (pan, row["id"])
+            assert abs(expected) > 1.0  # the pan does turn the body in the view
+
+
 def test_translation_moves_only_the_silhouette(album, truth):
     fit = ground_truth_fit(album, IDS)
     for p in fit["photos"]:
