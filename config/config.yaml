@@ -90,6 +90,12 @@ variants:                         # ablation overlays of section settings, appli
   oracle:                           # a synthetic album's true shape, poses and cameras (separates fitting error from fusion error)
     bodyfit: {source: ground_truth}
     render: *track_render
+  gt_placement:                     # gt_body with each photo's camera-to-pelvis placement from the truth (the fitted joint rotations kept): what the placement error costs
+    bodyfit: {given: shape, source: ground_truth_placement}
+    render: *track_render
+  gt_articulation:                  # gt_body with each photo's joint rotations from the truth (the fitted placement kept): what the articulation error costs
+    bodyfit: {given: shape, source: ground_truth_articulation}
+    render: *track_render
 
 profiles:
   demo:                             # small, fast settings: the whole demo runs in minutes on a laptop CPU

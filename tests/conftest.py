@@ -17,6 +17,20 @@ register_standin()
 
 
 @pytest.fixture(scope="session")
+def make_album(tmp_path_factory):
+    """A builder of synthetic albums: (SynthConfig, name) -> the album folder, fresh for each call."""
+    from pfavatar.synth.generator import generate
+
+    def make(cfg, name: str):
+        out = tmp_path_factory.mktemp(name) / name
+        out.mkdir()
+        generate(cfg, name, out)
+        return out
+
+    return make
+
+
+@pytest.fixture(scope="session")
 def astronaut() -> np.ndarray:
     import skimage.data
 

@@ -67,7 +67,7 @@ STATURE_SCALE = 0.005  # m: a stature this far from the given height costs as mu
 class FitConfig:
     """Album body fit: shared shape + per-photo pose and camera."""
 
-    source: Literal["fitted", "ground_truth"] = "fitted"  # ground_truth: a synthetic album's true poses/cameras/shape (the oracle)
+    source: Literal["fitted", "ground_truth", "ground_truth_placement", "ground_truth_articulation"] = "fitted"  # ground_truth: a synthetic album's true poses/cameras/shape (the oracle); ground_truth_placement / _articulation: the fit with each photo's camera-to-pelvis placement / joint rotations from the truth (`pfavatar.synth.truth_parts`)
     height_m: Annotated[float, Interval(ge=0, le=2.6)] = 0.0  # the person's stature, crown to sole (m), held by the fit; 0 = unknown (see unknown_stature). Set by subjects.<s>.height_m
     given: Literal["nothing", "stature", "shape"] = "nothing"  # what a synthetic album's ground truth gives a fitted run: its stature as typed (to the cm), or its whole body shape
     unknown_stature: Literal["typical", "fitted"] = "fitted"  # without height_m: let the fit move the stature from the typical adult's (it stays within millimetres), or hold it there

@@ -148,6 +148,10 @@ def main(argv=None):
     else:
         shape, cfg = given_by_truth(cfg, dict(body_cfg.shape), gt_root)
         fit = fit_album(model, shape, body_cfg.canonical, photos, cfg, class_word=samples.get("class_word", ""))
+        if cfg.source != "fitted":
+            from pfavatar.synth.truth_parts import with_truth
+
+            fit = with_truth(fit, gt_root, cfg.source)
     common.log.info("stature %.3f m (%s)", fit.body.stature, fit.stature.get("source", "?"))
     for f in fit.photos:
         common.log.info("photo %s: keypoint error %.3f, silhouette IoU %.2f, %s", f.id, f.keypoint_error,

@@ -17,13 +17,8 @@ IDS = ["img_0001", "img_0002"]
 
 
 @pytest.fixture(scope="module")
-def album(tmp_path_factory):
-    from pfavatar.synth.generator import generate
-
-    out = tmp_path_factory.mktemp("fit_album") / "fa"
-    out.mkdir()
-    generate(SMALL, "fa", out)
-    return out
+def album(make_album):
+    return make_album(SMALL, "fa")
 
 
 @pytest.fixture(scope="module")

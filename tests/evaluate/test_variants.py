@@ -14,7 +14,7 @@ from support import ROOT, run_snakemake
 
 CONFIG = load_yaml(ROOT / "config/config.yaml")
 ALL = ("full", "no_head_data", "dreambooth", "vanilla_sds", "no_geo", "single_resolution", "no_album")  # the ablations
-TRACKS = ("blind", "height", "gt_body", "oracle")  # what the body fit is given
+TRACKS = ("blind", "height", "gt_body", "oracle", "gt_placement", "gt_articulation")  # what the body fit is given
 
 
 def test_variant_overlays_apply_last_with_per_profile_settings():

@@ -15,13 +15,8 @@ SMALL = SynthConfig(n_photos=3, width=96, height=128, gt_size=96, texture_size=2
 
 
 @pytest.fixture(scope="module")
-def album(tmp_path_factory):
-    from pfavatar.synth.generator import generate
-
-    out = tmp_path_factory.mktemp("album") / "tiny"
-    out.mkdir()
-    generate(SMALL, "tiny", out)
-    return out
+def album(make_album):
+    return make_album(SMALL, "tiny")
 
 
 def _mask(path):
