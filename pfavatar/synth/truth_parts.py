@@ -11,7 +11,9 @@ each costs (`bodyfit.source`, the `gt_placement` and `gt_articulation` variants)
   fitted camera (`w2c = w2c_fit T_fit T_true^-1`).
 
 Both keep the fit's body (shape), its used photos and its reasons; photos the fit could not fit
-stay unfitted. Run on the true shape (`given: shape`), the two sum with the oracle's gap.
+stay unfitted. Run them on the true shape (`given: shape`), beside `gt_body` and the oracle. The
+parts do not add up: a fitted pose and its camera compensate each other's errors on the photo, so
+one part of the truth with the other part fitted lies worse on it than the fit.
 """
 
 from __future__ import annotations
