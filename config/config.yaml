@@ -149,6 +149,9 @@ segment:
   dominance_ratio: 0.6      # second person / largest person area above this = no dominant one (rejected)
   min_detection_confidence: 0.5  # MediaPipe person/face detection confidence
   feather_px: 0             # blur radius of the mask edge in the masked RGBA image
+  refine: none              # none | grabcut: snap the segmenter's uncertain mask border to the photo's edges (on synth5: mask IoU against the true masks 0.926 -> 0.948, yet the avatars' GT views 0.05 dB worse, the demo's 0.39 dB; see README)
+  refine_iterations: 3      # GrabCut iterations
+  refine_grow: 0.006        # how far the refined mask may reach beyond the segmenter's (x the image's longer side; free growth took a wall of the outfit's colour)
 
 pose:
   min_visibility: 0.5       # BlazePose visibility below which a joint is omitted from the pose map
@@ -396,6 +399,7 @@ boothavatar:                # stage 2: distil the canonical NeRF avatar -> booth
     max_distance: 0.04      # samples farther than this from the posed body are empty (m)
     dilate_px: 2            # outside-mask pixels this close to the fitted body are "unknown" (occluders): never sampled
     edge_margin: 0.0        # person pixels this close (m) to a seam of the fitted body in the photo (two limbs meeting, one part over another) teach the silhouette but no colour: there a small fit error hands a pixel to the wrong limb (0 = every pixel's colour)
+    blur: 0.01              # each photo's person colours are averaged over a Gaussian of this radius (m at the body's depth) before they teach: the fit places a photo a centimetre or two off, so the colour to expect is the photo's averaged over that error (0 = sharp)
     round_trip_tolerance: 0.02  # drop samples whose canonical point does not skin back within this (m)
     rays_per_step: 1024     # photo rays per step
     photos_per_step: 4      # photos a step's rays come from (a step costs the same for any album size)

@@ -52,6 +52,7 @@ class AlbumConfig:
     max_distance: Positive = 0.04  # samples farther than this from the posed body's surface are empty (m)
     dilate_px: NonNegativeInt = 2  # outside-mask pixels this close to the fitted body's silhouette are "unknown" (occluders)
     edge_margin: NonNegative = 0.0  # person pixels this close (m) to a seam of the fitted body (two limbs meeting, one part over another) teach the silhouette but no colour (0 = every pixel's colour)
+    blur: NonNegative = 0.01  # each photo's person colours are averaged over a Gaussian of this radius (m at the body's depth) before they teach: the expected colour under the fit's few centimetres of registration error (0 = sharp)
     round_trip_tolerance: Positive = 0.02  # drop samples whose canonical point does not skin back within this (m)
     rays_per_step: Count = 1024  # photo rays rendered per training step
     photos_per_step: Count = 4  # photos a step's rays are drawn from (a step costs the same for any album size)
@@ -159,7 +160,7 @@ class AlbumTerm:
             mask = read_image(results_root / s["mask"], "gray", (W, H))
             space = PosedSpace.of(body, pf.pose, cfg.max_distance, cfg.round_trip_tolerance)
             keep = head_faces if head_faces is not None and pf.facing.get("close_up") else None
-            src = PhotoSource(image, mask, pf.camera.resized(W, H), space, cfg.dilate_px, cfg.edge_margin, face_limbs, keep)
+            src = PhotoSource(image, mask, pf.camera.resized(W, H), space, cfg.dilate_px, cfg.edge_margin, face_limbs, keep, cfg.blur)
             if not len(src.person_idx):
                 row["reason"] = "no person pixel near the fitted body"
                 report.append(row)

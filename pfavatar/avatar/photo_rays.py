@@ -28,6 +28,11 @@ Colour where two limbs of the fitted body meet in the photo (an arm beside or ov
 one thigh over the other) is not trusted: there a few centimetres of pose or camera error hand
 a pixel to the wrong limb (a sleeve's stripes painted on the hip). Person pixels within
 `edge_margin` of such a seam still teach the silhouette, but no colour.
+
+The fit places each photo a centimetre or two off, so a pattern finer than that (stripes,
+checks) lands out of phase from photo to photo and view to view: the colour to expect at a
+point is the photo's colour averaged over that error. `blur` averages each photo's person
+pixels over a Gaussian of that radius at the body's depth before they teach.
 """
 
 from __future__ import annotations
@@ -73,7 +78,8 @@ class PhotoSource:
     """One fitted photo's pixel maps and posed body, ready to sample rays from."""
 
     def __init__(self, image: np.ndarray, mask: np.ndarray, camera: Camera, space: PosedSpace, dilate_px: int,
-                 edge_margin: float = 0.0, face_limbs: np.ndarray | None = None, keep_faces: np.ndarray | None = None):
+                 edge_margin: float = 0.0, face_limbs: np.ndarray | None = None, keep_faces: np.ndarray | None = None,
+                 blur: float = 0.0):
         """image HxWx3 in [0,1], mask HxW in [0,1] and camera all at the working resolution;
         `space`: the fitted posed body (its cut-off is the rays' `max_distance`). Person pixels
         where the fitted body is the front-most surface also get their exact canonical surface
@@ -81,11 +87,11 @@ class PhotoSource:
         between two limbs (`face_limbs`: each face's limb, `limb_labels`) or a depth step of the
         fitted body are not `trusted` for colour and have none. With `keep_faces` (bool per face),
         person pixels farther than `KEEP_MARGIN` of the image height from those faces' silhouette
-        are "unknown": the photo teaches nothing there."""
+        are "unknown": the photo teaches nothing there. `blur` (m at the body's depth) is the
+        Gaussian radius the person's colours are averaged over first (`blur_in_mask`)."""
         H, W = mask.shape
         max_distance = space.max_distance
         self.camera, self.space = camera, space
-        self.image = torch.as_tensor((np.clip(image, 0, 1) * 255 + 0.5).astype(np.uint8).reshape(-1, 3))
         self.posed = space.posed_vertices
         pix, depth = camera.project(self.posed)
         inside = (depth > 1e-3) & (pix[:, 0] >= 0) & (pix[:, 1] >= 0) & (pix[:, 0] < W) & (pix[:, 1] < H)
@@ -96,6 +102,9 @@ class PhotoSource:
         np.maximum.at(back, (y, x), depth[inside].astype(np.float32))
         f = float(camera.K[1, 1])
         z = float(np.median(depth[inside])) if inside.any() else 1.0
+        if blur > 0:
+            image = blur_in_mask(image, mask > 0.5, blur * f / max(z, 1e-3))
+        self.image = torch.as_tensor((np.clip(image, 0, 1) * 255 + 0.5).astype(np.uint8).reshape(-1, 3))
         r = int(np.ceil(max_distance * f / max(z, 1e-3))) + 1  # max_distance in pixels, at the body's depth
         disc = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
         front = cv2.erode(front, disc)  # min filter: the nearest surface within r pixels
@@ -194,6 +203,16 @@ class PhotoSource:
                   self.space.posed.ring, self.surface_points, self.surface_posed, self.surface_face, self.surface_bary)
         return int(sum(a.nbytes for a in arrays) + self.space.posed.tri.numel() * 4 + self.image.numel()
                    + self.surface_rgb.numel() + self.space.posed.tree.size * 64)
+
+
+def blur_in_mask(image: np.ndarray, person: np.ndarray, sigma_px: float) -> np.ndarray:
+    """`image` (HxWx3) with the person's pixels (`person`, HxW bool) replaced by their Gaussian
+    average over the person only (normalised convolution: no background colour bleeds in);
+    the rest unchanged."""
+    m = person.astype(np.float32)
+    num = cv2.GaussianBlur(np.asarray(image, np.float32) * m[..., None], (0, 0), sigma_px)
+    den = cv2.GaussianBlur(m, (0, 0), sigma_px)[..., None]
+    return np.where(person[..., None], num / np.maximum(den, 1e-6), image)
 
 
 def seams(face: np.ndarray, depth: np.ndarray, face_limbs: np.ndarray, radius: int, jump: float = 0.05,

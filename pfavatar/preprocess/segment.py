@@ -17,9 +17,10 @@ import cv2
 import numpy as np
 from annotated_types import Interval
 
-from pfavatar.config import Fraction, NonNegativeInt
+from pfavatar.config import Count, Fraction, NonNegativeInt
 from pfavatar.errors import ConfigError
 from pfavatar.preprocess import mediapipe_models as mpm
+from pfavatar.preprocess.mask_refine import grabcut_mask
 
 log = logging.getLogger(__name__)
 
@@ -33,6 +34,9 @@ class SegmentConfig:
     dominance_ratio: Annotated[float, Interval(gt=0, le=1)] = 0.6  # second person / largest person area above this = no dominant one
     min_detection_confidence: Fraction = 0.5  # MediaPipe person/face detection confidence
     feather_px: NonNegativeInt = 0  # blur radius of the mask edge in the masked RGBA image
+    refine: Literal["none", "grabcut"] = "none"  # grabcut: snap the segmenter's uncertain mask border to the photo's edges (`pfavatar.preprocess.mask_refine`)
+    refine_iterations: Count = 3  # GrabCut iterations
+    refine_grow: Fraction = 0.006  # how far the refined mask may reach beyond the segmenter's (x the image's longer side)
 
     def __post_init__(self):
         if self.backend == "sam" and not self.sam_path:
@@ -153,7 +157,9 @@ def segment_photo(rgb: np.ndarray, alpha: np.ndarray | None, segmenter: Segmente
         mask = alpha > cfg.threshold
     else:
         check_single_person(rgb, cfg)
-        mask = keep_main_component(segmenter(rgb) > cfg.threshold)
+        prob = segmenter(rgb)
+        refined = grabcut_mask(rgb, prob, cfg.threshold, cfg.refine_iterations, cfg.refine_grow) if cfg.refine == "grabcut" else None
+        mask = keep_main_component(prob > cfg.threshold if refined is None else refined)
     if mask.mean() < cfg.min_person_fraction:
         raise Rejected("no person found" if alpha is None else "alpha mask is (almost) empty")
     return mask

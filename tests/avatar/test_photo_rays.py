@@ -140,3 +140,40 @@ def test_kept_faces_leave_the_rest_of_a_close_up_unknown():
     assert (kept.label[on_head] == PERSON).all()
     assert set(kept.person_idx) <= set(whole.person_idx) and len(kept.person_idx) < len(whole.person_idx)
     assert head[kept.surface_face].mean() > 0.9  # its colours land on the head (the rest: within KEEP_MARGIN of it, the neck)
+
+
+def test_blur_averages_the_person_without_the_background():
+    from pfavatar.avatar.photo_rays import blur_in_mask
+
+    img = np.zeros((64, 64, 3), np.float32)
+    img[:] = (1.0, 0.0, 0.0)  # a red wall
+    person = np.zeros((64, 64), bool)
+    person[8:56, 16:48] = True
+    stripes = np.where((np.arange(64) // 2) % 2 == 0, 0.0, 1.0)[:, None, None]  # 2 px black and white stripes
+    img[person] = np.broadcast_to(stripes, (64, 64, 3))[person]
+    out = blur_in_mask(img, person, 3.0)
+    assert np.array_equal(out[~person], img[~person])  # the wall is left as it was
+    inner = out[12:52, 20:44]
+    assert np.abs(inner - 0.5).max() < 0.05  # the stripes average to grey
+    assert np.abs(out[person][:, 0] - out[person][:, 1]).max() < 1e-5  # and no red bleeds in at the border
+
+
+def test_blur_radius_is_metres_at_the_body():
+    """The same ball seen from twice as far gets half the blur in pixels: its stripes keep the
+    same contrast per metre of surface."""
+    canon, faces = _sphere()
+    space = PosedSpace(canon, faces, canon, np.broadcast_to(np.eye(4), (len(canon), 4, 4)).copy(), 0.05, 0.02)
+    size = 192
+    spread = []
+    for dist in (2.0, 4.0):
+        cam = Camera.orbit(0, 0, dist, 40, size, size)
+        pix, _ = cam.project(canon)
+        c, rad = pix.mean(0), np.abs(pix - pix.mean(0)).max()
+        xx, yy = np.meshgrid(np.arange(size) + 0.5, np.arange(size) + 0.5)
+        mask = ((xx - c[0]) ** 2 + (yy - c[1]) ** 2 < rad**2).astype(np.float32)
+        metres = (yy - size / 2) * dist / float(cam.K[1, 1])  # height on the ball's plane
+        img = np.repeat((np.floor(metres / 0.04) % 2)[..., None], 3, 2).astype(np.float32)  # 4 cm black and white stripes
+        sharp = PhotoSource(img, mask, cam, space, 1).image.float()[torch.as_tensor(mask.reshape(-1) > 0)]
+        soft = PhotoSource(img, mask, cam, space, 1, blur=0.02).image.float()[torch.as_tensor(mask.reshape(-1) > 0)]
+        spread.append(float(soft.std() / sharp.std()))
+    assert spread[0] < 0.6 and abs(spread[0] - spread[1]) < 0.1
