@@ -1,11 +1,12 @@
-"""Snapping a segmenter's person mask to the photo's own edges (GrabCut).
+"""Snapping a segmenter's person mask to the photo's own edges (GrabCut; `segment.refine`).
 
-MediaPipe's person masks are predicted at 256 px and upsampled: on synth5 they spill 2-14 % of
-their area onto the background, between the legs, around the arms and hair. Every such pixel
-is a background colour the album term paints onto the body (the speckled legs), and a place
-the body fit's silhouette term pulls the body to. GrabCut re-labels the mask's uncertain
-border by colour models of the person and of the background around it: pixels the segmenter
-is sure of stay as they are, the rest go to whichever colour model explains them better.
+MediaPipe's person masks are predicted at 256 px and upsampled: on synth5 they spill up to 14 %
+of their area onto the background, between the legs, around the arms and hair, where the album
+term takes a background colour for the person's and the body fit's silhouette term pulls the body.
+GrabCut re-labels the mask's uncertain border by colour models of the person and of the
+background around it: pixels the segmenter is sure of stay as they are, the rest go to whichever
+colour model explains them better. On synth5 the masks came out closer to the true ones, the
+avatars did not (README), so the refinement is an option.
 """
 
 from __future__ import annotations
