@@ -188,7 +188,7 @@ def fit_album(model: BodyModel, shape: dict[str, float], canonical: CanonicalPos
         _judge(body, sel, fits, batch.face_w > 0, cfg)
         for i, fit in zip(usable, fits):
             out[i] = fit
-    return AlbumFit(body, out, stature=stature_record(body, cfg.height_m, held))
+    return AlbumFit(body, out, stature=stature_record(body, cfg.height_m, held, shape_given=not cfg.fit_shape and bool(shape)))
 
 
 def _hypotheses(rig: FitRig, photos: list[PhotoInput], cfg: FitConfig) -> _Batch:

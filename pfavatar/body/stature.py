@@ -38,8 +38,26 @@ def hold_stature(model: BodyModel, body: Body, height_m: float, tolerance: float
     return best
 
 
-def stature_record(body: Body, height_m: float, held_m: float = 0.0) -> dict:
+def stature_record(body: Body, height_m: float, held_m: float = 0.0, shape_given: bool = False) -> dict:
     """fit.json's `stature` block: the body's stature and where it came from: given (`height_m`),
-    held at the class's typical adult (`held_m` without `height_m`), or fitted (neither)."""
-    source = "given" if height_m else "typical" if held_m else "fitted"
+    the given body shape's (`shape_given`), held at the class's typical adult (`held_m` without
+    `height_m`), or fitted (none of these)."""
+    source = "given" if height_m else "shape" if shape_given else "typical" if held_m else "fitted"
     return {"value_m": round(body.stature, 4), "given_m": height_m or None, "source": source}
+
+
+def stature_line(record: dict, subject: str = "<subject>") -> str:
+    """The summary's line on the avatar's size and where it came from. A stature nobody gave is
+    the typical adult's, whatever the photos show (a taller body farther away projects the
+    same), so the line says how to give it: an avatar off by 20 % in size is off everywhere."""
+    if not record:
+        return "body stature: not recorded"
+    source = record.get("source")
+    if source == "given":
+        how = f"the given height ({record['given_m']:.2f} m)"
+    else:
+        how = {"shape": "the given body shape's", "ground_truth": "the synthetic album's truth",
+               "typical": f"held at the typical adult's (no height given; set subjects.{subject}.height_m)",
+               "fitted": "fitted from the typical adult's (no height given, and photos cannot show absolute size; "
+                         f"set subjects.{subject}.height_m)"}.get(source, str(source))
+    return f"body stature {record['value_m']:.2f} m: {how}"

@@ -25,6 +25,7 @@ from pfavatar.avatar.saved import Avatar, load_avatar
 from pfavatar.avatar.trainer import init_field, render_cameras
 from pfavatar.body.config import BodyConfig, build_body
 from pfavatar.body.coverage import coverage_lines
+from pfavatar.body.stature import stature_line
 from pfavatar.config import from_dict
 from pfavatar.entry import common
 from pfavatar.evaluate.fit_accuracy import fit_accuracy, refined_fit
@@ -106,9 +107,10 @@ def evaluate(tmp: Path, views: list[dict], cams, avatar: Avatar, inits: dict, gt
     return evaluation, gts
 
 
-def summary_lines(samples: dict, src: Path, evaluation: dict, coverage: dict) -> list[str]:
-    """The summary's text: steps, album photos used, coverage, the scores."""
-    lines = [f"subject {samples['subject']}  steps {json.loads((src / 'manifest.json').read_text()).get('steps')}"]
+def summary_lines(samples: dict, src: Path, evaluation: dict, coverage: dict, stature: dict) -> list[str]:
+    """The summary's text: steps, the body's stature and its source, album photos used, coverage, the scores."""
+    lines = [f"subject {samples['subject']}  steps {json.loads((src / 'manifest.json').read_text()).get('steps')}",
+             stature_line(stature, samples['subject'])]
     report = json.loads((src / "album_report.json").read_text())
     if report:
         used = [r for r in report if r.get("used")]
@@ -139,7 +141,7 @@ def write_page(tmp: Path, prep: Path, subject: str, gt: bool, evaluation: dict, 
         write_viewer(tmp / "viewer.js")
         write_models(tmp / "models.js", glb=tmp / "avatar_rigged.glb", vrm=tmp / "avatar.vrm")
     avatar_page(tmp, subject, yaws=GT_YAWS, gt=gt, evaluation=evaluation, coverage=coverage_lines(coverage),
-                exports=exports, notes=lines[:2])
+                exports=exports, notes=lines[:3])
 
 
 def main(argv=None):
@@ -174,7 +176,8 @@ def main(argv=None):
                 common.log.info("held-out photos: %s", {k: v["mean"] for k, v in evaluation["holdout"].items() if k != "unavailable"})
         coverage = json.loads((Path(args.bodyfit) / "coverage.json").read_text())
         write_json(tmp / "coverage.json", coverage)
-        lines = summary_lines(samples, src, evaluation, coverage)
+        stature = json.loads((Path(args.bodyfit) / "fit.json").read_text()).get("stature") or {}
+        lines = summary_lines(samples, src, evaluation, coverage, stature)
         album = [read_image(prep.parent.parent / s["image"]) for s in samples["samples"] if s.get("kind") == "photo"][:8]
         grid = Path(args.controlbooth) / "samples.png" if args.controlbooth else None
         summary_page(tmp / "summary.png", album, read_image(grid) if grid is not None and grid.is_file() else None,

@@ -120,6 +120,28 @@ def test_an_unknown_stature_is_held_at_the_typical_adults():
     assert (held.stature["source"], free.stature["source"]) == ("typical", "fitted")
 
 
+def test_the_record_and_the_summary_say_where_the_stature_came_from(scene):
+    """A body shape given whole (the gt_body track) is recorded as the shape's stature, not as
+    fitted; the summary's line for a stature nobody gave says how to give it."""
+    from pfavatar.body.stature import stature_line
+
+    model, true, _, _, photos = scene
+    quick = replace(FAST, fit_shape=False, refine_rounds=0)
+    shaped = fit_album(model, dict(true.shape), true.canonical_pose, photos, quick, class_word="woman")
+    assert shaped.stature["source"] == "shape" and abs(shaped.stature["value_m"] - true.stature) < 1e-3
+    typical = fit_album(model, {}, true.canonical_pose, photos, quick, class_word="woman")
+    assert typical.stature["source"] == "fitted"  # nothing given: the typical adult's shape, held
+    lines = {src: stature_line({"value_m": 1.62, "given_m": 1.62 if src == "given" else None, "source": src}, "ann")
+             for src in ("given", "shape", "ground_truth", "typical", "fitted")}
+    assert lines["given"] == "body stature 1.62 m: the given height (1.62 m)"
+    for src in ("typical", "fitted"):
+        assert "no height given" in lines[src] and "subjects.ann.height_m" in lines[src], lines[src]
+    for src in ("given", "shape", "ground_truth"):
+        assert "height_m" not in lines[src], lines[src]
+    assert len(set(lines.values())) == 5
+    assert stature_line({}) == "body stature: not recorded"
+
+
 def test_world_keypoints_decide_a_limbs_depth():
     """An arm reaching towards the camera and one reaching away project alike; the detector's 3D
     keypoints say which, and the fit follows them either way."""
