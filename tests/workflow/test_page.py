@@ -84,6 +84,8 @@ def test_exports_and_the_results_index(chain):
     html = (avatar / "index.html").read_text()
     assert re.findall(r'<script src="([^"]+)"', html) == ["models.js", "viewer.js"]  # beside the page, no CDN
     assert 'href="avatar.vrm"' in html and 'src="turntable.mp4"' in html and 'src="views/gt_090.png"' in html
+    # no height was given: the page says the avatar's size is the typical adult's, and how to give it
+    assert "body stature" in html and "no height given" in html and "subjects.micro.height_m" in html
     index = (chain / "index.html").read_text()
     assert 'href="avatar/micro/index.html"' in index and 'href="report.html"' in index
 
