@@ -347,6 +347,10 @@ bodyfit:                    # the album body fit (rule bodyfit -> bodyfit/<subje
   contour_points: 300   # mask contour pixels per photo in the silhouette term
   mask_resolution: 256  # longer side at which masks are compared (px)
   robust_scale: 0.3     # Geman-McClure scale of keypoint residuals (x the person's 2D size)
+  roll_weight: 0.0      # each camera's roll against the body's vertical, squared sine: phones are held level and the person stands, while keypoints leave the sideways lean free where the spine bends (0 = off)
+  camera_height_m: 1.35 # the camera-height prior's centre: a hand-held camera's height above the ground (m)
+  camera_height_sd: 0.2 # its spread (m)
+  camera_height_weight: 0.0  # weight of each camera's squared z-score of height above the body's ground, in photos showing neither ankle and no face close-up: there it sets the pitch the keypoints hardly see (0 = off)
   face_box_weight: 1.0  # face close-ups (no keypoint below the shoulders): the face's projected width held to the detected face box's, squared log ratio (0 = off)
   world_weight: 0.0     # the detector's 3D bone directions (BlazePose world keypoints) beside the keypoint term; 0.01, about the ratio of their noises, was neutral on synth5 (0 = 2D only)
   world_scale: 0.5      # Geman-McClure scale of a bone's direction error (chord between unit vectors; 0.5 = 29 degrees)
@@ -416,6 +420,7 @@ boothavatar:                # stage 2: distil the canonical NeRF avatar -> booth
     fill_weight: 0.0        # fill term: the field's colour on surface no trained photo saw held to the nearest seen colour of the same garment and limb (0 = off)
     fill_smooth: 0.05       # seen colours are averaged over this radius (m) before they fill: a pattern's phase does not carry around the body, its mean colour does
     holdout: 2              # usable photos left out of every album term (those whose surface the other photos see best: never the only back view, a face close-up only when nothing else can be) and predicted by the avatar in the render stage: evaluation.json `holdout`, the quality figure without ground truth (0 = none)
+    holdout_photos: []      # the held-out photos by id, in place of that choice (which follows the fit: to compare two fits of one album on the same photos, name them, usually as subjects.<s>.overrides); each must be a photo the fit uses
     appearance:             # per-photo colour transform of the rendered colour in the photometric and surface-colour terms (the canonical avatar renders with the identity)
       mode: gain_bias       # off | gain_bias (per-channel gain + bias) | affine (3x3 matrix + bias)
       weight: 1.0           # prior toward the identity: squared deviation of matrix and bias, mean over photos

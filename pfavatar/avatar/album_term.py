@@ -37,6 +37,7 @@ from pfavatar.body.outfit_regions import limb_labels
 from pfavatar.body.model import Body, Pose
 from pfavatar.body.posed_space import PosedSpace
 from pfavatar.config import Count, NonNegative, NonNegativeInt, Positive
+from pfavatar.errors import ConfigError
 from pfavatar.io.images import read_image
 
 log = logging.getLogger(__name__)
@@ -69,6 +70,7 @@ class AlbumConfig:
     fill_weight: NonNegative = 0.0  # weight of holding the field's colour on surface no trained photo saw to the nearest seen colour of the same garment and limb (`pfavatar.avatar.surface_fill`; 0 = off)
     fill_smooth: NonNegative = 0.05  # seen colours are averaged over this radius (m) before they fill: a pattern's phase does not carry around the body, its mean colour does
     holdout: NonNegativeInt = 2  # usable photos left out of every album term (those whose surface the other photos see best, a face close-up only when nothing else can be) and scored by the render stage (0 = none)
+    holdout_photos: tuple[str, ...] = ()  # the held-out photos by id, in place of that choice (it follows the fit: to compare two fits of one album on the same photos, name them); each must be a photo the fit uses
     appearance: AppearanceConfig = field(default_factory=AppearanceConfig)
     refine: RefineConfig = field(default_factory=RefineConfig)
 
@@ -84,6 +86,16 @@ def holdout_ids(fit: AlbumFit, photos: list[dict], results_root: Path, k: int) -
         scale = min(1.0, MAX_SIDE / max(W, H))
         masks[s["id"]] = read_image(results_root / s["mask"], "gray", (max(1, round(W * scale)), max(1, round(H * scale))))
     return redundant_photos(fit, masks, k)
+
+
+def named_holdout(ids: tuple[str, ...], fit: AlbumFit, samples_json: Path) -> list[str]:
+    """`album.holdout_photos`, checked: each a photo of `samples_json` that the fit uses."""
+    fits = fit.by_id()
+    for i in ids:
+        if i not in fits or not fits[i].used:
+            why = "is not in the album" if i not in fits else f"is not used by the body fit ({fits[i].reason or 'not used'})"
+            raise ConfigError(f"boothavatar.album.holdout_photos: photo {i!r} of {samples_json} {why}")
+    return sorted(ids)
 
 
 def photo_votes(sources: list[PhotoSource], mode: str) -> np.ndarray:
@@ -138,7 +150,9 @@ class AlbumTerm:
         fits = fit.by_id()
         body = fit.body
         photos = [s for s in data["samples"] if s.get("kind", "photo") == "photo"]
-        held = set(holdout_ids(fit, [s for s in photos if s["id"] in fits and fits[s["id"]].used], results_root, cfg.holdout))
+        usable = [s for s in photos if s["id"] in fits and fits[s["id"]].used]
+        held = set(named_holdout(cfg.holdout_photos, fit, samples_json) if cfg.holdout_photos else
+                   holdout_ids(fit, usable, results_root, cfg.holdout))
         face_limbs = limb_labels(body).numpy()[body.faces[:, 0]] if cfg.edge_margin > 0 else None
         head_faces = body.region_mask("head")[body.faces].all(1).numpy() if cfg.close_ups == "head" else None
         entries, report = [], []

@@ -22,7 +22,10 @@ ears of a body cut off below the shoulders and the keypoints shrink the head, so
 refinement holds the face's projected width to the detected face box's, and the photo is judged
 by its mask rather than by its keypoint error.
 
-Cameras use the photo's focal length when known (EXIF), else `fov_deg`. Absolute size is not
+Cameras use the photo's focal length when known (EXIF), else `fov_deg`. Keypoints hardly see a
+camera's pitch in a photo cut off at the knees or the waist (the body leaning toward the camera
+projects alike), nor its roll where the spine can bend sideways, so two priors of a hand-held
+camera may hold each camera level and at a typical height above the body's ground. Absolute size is not
 observable (a taller body farther away projects the same), so the shape starts from, and is
 pulled towards, a typical adult of the subject's class word (`BodyModel.typical_shape`) over
 any shape the user configured; a given `height_m` holds its stature (`unknown_stature: typical`
@@ -59,6 +62,7 @@ from pfavatar.pose.openpose import HIPS
 log = logging.getLogger(__name__)
 
 FACE_VERTICES = 200  # face vertices the face-box term projects (appended to the silhouette's vertex subset when an album has a close-up)
+ANKLES = (10, 13)  # OpenPose-18
 BELOW_SHOULDERS = (3, 4, 6, 7, 8, 9, 10, 11, 12, 13)  # OpenPose-18 elbows, wrists, hips, knees, ankles
 STATURE_SCALE = 0.005  # m: a stature this far from the given height costs as much as a photo's whole keypoint term
 
@@ -95,6 +99,10 @@ class FitConfig:
     contour_points: Count = 300  # mask contour pixels per photo in the silhouette term
     mask_resolution: Annotated[int, Ge(32)] = 256  # longer side at which masks are compared (px)
     robust_scale: Positive = 0.3  # Geman-McClure scale of keypoint residuals, in units of the person's 2D size
+    roll_weight: NonNegative = 0.0  # weight of the squared sine of each camera's roll against the body's vertical: phones are held level and the person stands, so the body's sideways lean in a photo is mostly a wrong roll, which keypoints leave free where the spine can bend (0 = off)
+    camera_height_m: Annotated[float, Ge(0)] = 1.35  # typical height of a hand-held camera above the ground (m), the centre of the camera-height prior
+    camera_height_sd: Positive = 0.2  # spread of that prior (m)
+    camera_height_weight: NonNegative = 0.0  # weight of the squared z-score of each camera's height above the body's ground, in photos that show neither ankle and are no face close-up (taken at the face, whatever the stature): there it sets the camera's pitch, which the keypoints hardly see (0 = off)
     face_box_weight: NonNegative = 1.0  # in a face close-up (no keypoint below the shoulders: the detector extrapolates the neck and shoulders of a body cut off there), the face's projected width is held to the detected face box's: squared log of their ratio (0 = off)
     world_weight: NonNegative = 0.0  # weight of the detector's 3D bone directions (BlazePose world keypoints, photos showing both hips) beside the keypoint term, to decide what 2D leaves open, a limb's depth or the body's turn; 0.01, about the ratio of their noises (2D residuals ~2 % of the person's size, 3D directions ~15 degrees off), was neutral on synth5 (0 = 2D only)
     world_scale: Positive = 0.5  # Geman-McClure scale of a bone's direction error (chord between unit vectors; 0.5 = 29 degrees)
@@ -172,6 +180,7 @@ def fit_album(model: BodyModel, shape: dict[str, float], canonical: CanonicalPos
         sel = [photos[i] for i in usable]
         N, H = len(sel), cfg.yaw_starts * (2 if cfg.mirror_hypotheses else 1)
         hyp = _hypotheses(rig, sel, cfg)
+        hyp.face_w = face_w.repeat_interleave(H)
         losses = _fit_keypoints(rig, hyp, cfg).view(N, H)
         with torch.no_grad():
             R = hyp.rotation()
@@ -236,11 +245,27 @@ def _pose_terms(rig: FitRig, params: torch.Tensor, cfg: FitConfig) -> torch.Tens
             + cfg.twist_prior * rig.spine_twist(params).square())
 
 
+def _camera_terms(b: _Batch, R: torch.Tensor, cfg: FitConfig) -> torch.Tensor:
+    """(B,) the priors of a hand-held camera: level (its roll against the body's vertical, which
+    the fit holds upright: the pelvis's rotation is the camera's) and held at a typical height
+    above the ground (only where the photo shows neither ankle: keypoints down to the feet show
+    the pitch, and a face close-up is taken at the face)."""
+    up = R[:, :, 1]  # the world's vertical in camera axes
+    cost = cfg.roll_weight * up[:, 0].square() / (up[:, 0].square() + up[:, 1].square()).clamp(min=1e-9)
+    if cfg.camera_height_weight:
+        height = -(R.transpose(1, 2) @ b.trans[:, :, None])[:, 1, 0]
+        z = (height - cfg.camera_height_m) / cfg.camera_height_sd
+        face = b.face_w > 0 if b.face_w is not None else torch.zeros_like(z, dtype=torch.bool)
+        feet = (b.conf[:, list(ANKLES)] > 0).any(1)  # the legs' foreshortening shows the pitch
+        cost = cost + cfg.camera_height_weight * z.square() * ~(face | feet)
+    return cost
+
+
 def _image_terms(j: torch.Tensor, b: _Batch, R: torch.Tensor, cfg: FitConfig) -> torch.Tensor:
-    """(B,) the keypoint term of joints `j` (B, J, 3) seen through rotations `R`, and the
-    detector's 3D bone directions against theirs in the camera frame (rotation only: a direction
-    does not move with the camera)."""
-    per = keypoint_loss(project(j, R, b.trans, b.f, b.wh), b.kp, b.conf, b.size2d, cfg.robust_scale)
+    """(B,) the keypoint term of joints `j` (B, J, 3) seen through rotations `R`, the camera
+    priors, and the detector's 3D bone directions against theirs in the camera frame (rotation
+    only: a direction does not move with the camera)."""
+    per = keypoint_loss(project(j, R, b.trans, b.f, b.wh), b.kp, b.conf, b.size2d, cfg.robust_scale) + _camera_terms(b, R, cfg)
     if cfg.world_weight:
         per = per + cfg.world_weight * world_direction_loss(j @ R.transpose(1, 2), b.world, b.conf, cfg.world_scale)
     return per

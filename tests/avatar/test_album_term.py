@@ -82,6 +82,26 @@ def test_holdout_keeps_the_only_view_of_a_side(album):
     assert redundant_photos(every, masks, 2) == held
 
 
+def test_named_holdout_photos_are_the_ones_held_out_and_a_photo_the_fit_dropped_is_refused(album):
+    """Two fits of one album choose their held-out photos each after its own coverage: naming
+    them holds out the same photos for both; naming a photo the fit does not use is a config error."""
+    from pfavatar.errors import ConfigError
+
+    root, _, fit = album
+    ids = sorted(p.id for p in fit.photos)
+    term = AlbumTerm.build(root / "samples.json", root, fit, AlbumConfig(holdout=1, holdout_photos=(ids[2], ids[0])))
+    assert sorted(r["id"] for r in term.report if r.get("holdout")) == [ids[0], ids[2]]
+    assert {e.id for e in term.entries} == set(ids) - {ids[0], ids[2]}
+    fit.photos[0].used, fit.photos[0].reason = False, "silhouette IoU 0.40 < min_silhouette_iou 0.6"
+    try:
+        with pytest.raises(ConfigError, match=f"holdout_photos: photo '{fit.photos[0].id}'.*silhouette IoU"):
+            AlbumTerm.build(root / "samples.json", root, fit, AlbumConfig(holdout_photos=(fit.photos[0].id,)))
+        with pytest.raises(ConfigError, match="'nope'.*not in the album"):
+            AlbumTerm.build(root / "samples.json", root, fit, AlbumConfig(holdout_photos=("nope",)))
+    finally:
+        fit.photos[0].used, fit.photos[0].reason = True, ""
+
+
 def test_held_out_photos_never_reach_the_album_terms(album, small_nerf, monkeypatch):
     """Every ray and surface point a step draws, and every colour the fill term carries, comes
     from a trained photo's source, never a held-out one's."""

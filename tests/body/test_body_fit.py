@@ -198,3 +198,35 @@ def test_a_face_close_up_is_sized_by_its_face_box():
     held, fit = widths(FAST)
     assert ((held > 0.9) & (held < 1.12)).all(), held
     assert all(f.used and f.facing.get("close_up") for f in fit.photos), [(f.reason, f.facing) for f in fit.photos]
+
+
+def test_the_camera_priors_price_a_rolled_camera_and_a_height_off_the_typical_but_not_a_close_ups():
+    """A level camera at the prior's height costs nothing; a rolled one pays for its roll about
+    its own axis, whatever way it faces; a camera held off the typical height pays, unless the
+    photo is a face close-up (taken at the face, whatever the stature) or shows an ankle (the
+    keypoints down to the feet show the pitch)."""
+    import torch
+
+    from pfavatar.body.fit import _Batch, _camera_terms
+
+    cfg = FitConfig(roll_weight=1.0, camera_height_weight=1.0, camera_height_m=1.35, camera_height_sd=0.2)
+
+    def cost(roll_deg: float, height: float, az: float = 30.0, close_up: bool = False, ankle: bool = False) -> float:
+        cam = Camera.orbit(az, 0.0, 3.0, 50, 192, 256, target=(0, height, 0))
+        w2c = cam.w2c.double()
+        c, s = np.cos(np.radians(roll_deg)), np.sin(np.radians(roll_deg))
+        w2c[:3] = torch.tensor([[c, -s, 0], [s, c, 0], [0, 0, 1]], dtype=torch.float64) @ w2c[:3]
+        z = torch.zeros(1, 3, dtype=torch.float64)
+        conf = torch.zeros(1, 18, dtype=torch.float64)
+        conf[0, 10] = float(ankle)
+        b = _Batch(*(torch.zeros(1, 18, 3, dtype=torch.float64),) * 2, conf,
+                   torch.tensor([[192.0, 256.0]], dtype=torch.float64), torch.ones(1, dtype=torch.float64),
+                   torch.ones(1, dtype=torch.float64), w2c[None, :3, :3], w2c[None, :3, 3], torch.zeros(1, 1), z,
+                   face_w=torch.tensor([40.0 if close_up else 0.0], dtype=torch.float64))
+        return float(_camera_terms(b, b.rotation(), cfg)[0])
+
+    assert cost(0.0, 1.35) < 1e-9 and cost(0.0, 1.35, az=-120.0) < 1e-9
+    assert cost(10.0, 1.35) == pytest.approx(np.sin(np.radians(10.0)) ** 2, rel=1e-3)
+    assert cost(-10.0, 1.35, az=-120.0) == pytest.approx(cost(10.0, 1.35), rel=1e-3)
+    assert cost(0.0, 1.75) == pytest.approx(4.0, rel=1e-3)
+    assert cost(0.0, 1.75, close_up=True) < 1e-9 and cost(0.0, 1.75, ankle=True) < 1e-9
