@@ -342,7 +342,7 @@ bodyfit:                    # the album body fit (rule bodyfit -> bodyfit/<subje
   joint_limit_margin_deg: 10.0  # how far past those ranges a joint goes for free (degrees)
   twist_prior: 0.001     # weight of the squared turn of the chest against the pelvis (radians, about the vertical): without it a stride seen at an angle fits as well by a turned pelvis under a counter-turned chest
   shape_prior: 0.02     # weight of the squared distance of the shape from its starting value
-  silhouette_weight: 1.0  # weight of the silhouette chamfer relative to the keypoint term
+  silhouette_weight: 5.0  # weight of the silhouette chamfer relative to the keypoint term (synth5 height track, held-out photos: 1 -> 12.59 dB, 3 -> 12.99, 5 -> 13.10)
   silhouette_vertices: 2500  # body vertices projected for the silhouette term
   contour_points: 300   # mask contour pixels per photo in the silhouette term
   mask_resolution: 256  # longer side at which masks are compared (px)

@@ -94,7 +94,7 @@ class FitConfig:
     joint_limit_margin_deg: NonNegative = 10.0  # how far past the anatomical ranges a joint may go for free (degrees)
     twist_prior: NonNegative = 0.001  # weight of the squared turn of the chest against the pelvis (radians, about the vertical): without it a stride seen at an angle fits as well by a turned pelvis
     shape_prior: NonNegative = 0.02  # weight of the squared distance of the shape from its configured value
-    silhouette_weight: NonNegative = 1.0  # weight of the silhouette chamfer relative to the keypoint term
+    silhouette_weight: NonNegative = 5.0  # weight of the silhouette chamfer relative to the keypoint term: the keypoints leave the shape and the turn open (they even prefer a wrong shape), the mask does not
     silhouette_vertices: Annotated[int, Ge(100)] = 2500  # body vertices projected for the silhouette term
     contour_points: Count = 300  # mask contour pixels per photo in the silhouette term
     mask_resolution: Annotated[int, Ge(32)] = 256  # longer side at which masks are compared (px)
