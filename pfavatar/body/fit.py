@@ -130,7 +130,7 @@ class _Batch:
     trans: torch.Tensor  # (B, 3), trained
     pose: torch.Tensor  # (B, FitRig.num_params), trained
     drot: torch.Tensor  # (B, 3), trained
-    face_w: torch.Tensor | None = None  # (B,) a face close-up's detected face width (px), 0 elsewhere (refinement only)
+    face_w: torch.Tensor | None = None  # (B,) a face close-up's detected face width (px), 0 elsewhere (the refinement's face-box term, and the camera-height prior skips close-ups)
 
     def face_vertices(self) -> int:
         """How many of the rig's vertices, at the end of its subset, are the face-box term's."""
