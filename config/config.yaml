@@ -162,6 +162,8 @@ pose:
   masked_input: false       # detect on the person-masked photo (helps in heavy clutter)
   min_keypoints: 4          # photos with fewer visible body joints are rejected
   face_confidence: 0.6      # a BlazeFace face this sure, over the head keypoints, marks the photo as showing the face: the body fit's facing cue (1 = no face detection)
+  flip_test: false          # also detect on the mirrored photo and average the two detections, matched side to side (median keypoint error 11-13 % lower on synthetic albums; synth5's height track: held-out photos 13.09 against 13.10 dB, GT views 23.68 dB both, rotation error 15.1 against 14.3 degrees)
+  flip_max_disagreement: 0.1  # ... unless they disagree by more than this fraction of the person's size: then the plain detection alone
 
 crops:
   enabled: true             # head crops as extra samples (false = the paper's "without head data" ablation)

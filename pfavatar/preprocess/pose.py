@@ -6,6 +6,14 @@ frame: truncation is the norm in OOTD photos, and ControlNet reads a missing joi
 "not in view". Hands are matched to the body's wrists by distance, not by MediaPipe's
 handedness label (which assumes a mirrored selfie).
 
+With `flip_test` (off by default) the detector also sees the photo mirrored, and the two
+detections, mapped back and matched left to right, are averaged: a standard test-time
+augmentation that takes part of the detector's noise away (the median keypoint error against
+the true keypoints fell 11-13 % on synthetic albums), though the body fit and the avatar built on
+it did not improve (README). Where the two disagree by more than `flip_max_disagreement` the
+photo keeps its plain detection: one of the two lost the person, and an average of two
+different bodies is neither.
+
 The record also says whether the photo shows the person's face: a BlazeFace detection over
 the head keypoints. BlazePose reports the nose and eyes as visible on back views too (it
 infers them), so its keypoints cannot tell a back view from a front view with left and right
@@ -31,6 +39,9 @@ OPENPOSE_FROM_BLAZEPOSE = {
     11: 23, 12: 25, 13: 27, 14: 5, 15: 2, 16: 8, 17: 7,
 }
 BLAZEPOSE_WRIST = {"left": 15, "right": 16}
+# BlazePose-33 index -> the landmark the person's other side has (nose and centre map to themselves).
+BLAZEPOSE_MIRROR = (0, 4, 5, 6, 1, 2, 3, 8, 7, 10, 9, 12, 11, 14, 13, 16, 15, 18, 17, 20, 19, 22, 21, 24, 23, 26, 25,
+                    28, 27, 30, 29, 32, 31)
 HEAD_KEYPOINTS = (0, 14, 15, 16, 17)  # OpenPose nose, eyes, ears
 
 
@@ -44,6 +55,8 @@ class PoseConfig:
     masked_input: bool = False  # detect on the person-masked photo (helps in heavy clutter)
     min_keypoints: Annotated[int, Interval(ge=0, le=18)] = 4  # photos with fewer visible body joints are rejected
     face_confidence: Fraction = 0.6  # a BlazeFace face this sure, over the head keypoints, marks the photo as showing the face (1 = never)
+    flip_test: bool = False  # also detect on the mirrored photo and average the two detections (test-time augmentation)
+    flip_max_disagreement: Fraction = 0.1  # ... unless they disagree by more than this fraction of the person's size (mean over landmarks): then the plain detection alone
 
 
 def openpose_order(landmarks: np.ndarray) -> np.ndarray:
@@ -67,10 +80,11 @@ def blazepose_to_openpose(landmarks: np.ndarray, width: int, height: int, min_vi
     return kp
 
 
-def detect_body(rgb: np.ndarray, cfg: PoseConfig):
-    """BlazePose landmarks in pixels (33, 4) and world landmarks (33, 4); Rejected if none."""
+def _detect_once(rgb: np.ndarray, cfg: PoseConfig) -> tuple[np.ndarray, np.ndarray | None]:
+    """BlazePose landmarks in pixels (33, 4) [x, y, z, visibility] and world landmarks (33, 4)
+    (None if absent); Rejected if no person."""
     h, w = rgb.shape[:2]
-    res = mpm.pose_model(cfg.min_detection_confidence, False).process(rgb)
+    res = mpm.pose_model(cfg.min_detection_confidence, False).process(np.ascontiguousarray(rgb))
     if res.pose_landmarks is None:
         raise Rejected("no person found by the pose detector")
     lms = np.array([[p.x * w, p.y * h, p.z * w, p.visibility] for p in res.pose_landmarks.landmark])
@@ -78,6 +92,45 @@ def detect_body(rgb: np.ndarray, cfg: PoseConfig):
     if res.pose_world_landmarks is not None:
         world = np.array([[p.x, p.y, p.z, p.visibility] for p in res.pose_world_landmarks.landmark])
     return lms, world
+
+
+def unmirror(lms: np.ndarray, width: int | None) -> np.ndarray:
+    """Landmarks (33, C) detected on the mirrored photo, in the photo's own frame: x flipped
+    (about the image of `width` px; about 0 for world landmarks, width None) and each side's
+    landmarks handed back to that side."""
+    out = lms[list(BLAZEPOSE_MIRROR)].copy()
+    out[:, 0] = (width - out[:, 0]) if width is not None else -out[:, 0]
+    return out
+
+
+def match_flipped(plain: np.ndarray, flipped: np.ndarray, max_disagreement: float) -> bool | None:
+    """How an unmirrored detection (33, C) matches a plain one: False as given, True with its
+    sides swapped (a detector may swap the sides of one of the two), None when neither matches
+    within `max_disagreement` x the person's size (mean landmark distance)."""
+    size = float(np.ptp(plain[:, :2], axis=0).max()) or 1.0
+    apart = [float(np.linalg.norm(plain[:, :2] - f[:, :2], axis=1).mean()) / size
+             for f in (flipped, flipped[list(BLAZEPOSE_MIRROR)])]
+    return None if min(apart) > max_disagreement else apart[1] < apart[0]
+
+
+def detect_body(rgb: np.ndarray, cfg: PoseConfig) -> tuple[np.ndarray, np.ndarray | None]:
+    """BlazePose landmarks in pixels (33, 4) and world landmarks (33, 4); Rejected if none.
+    With `flip_test`, averaged with the mirrored photo's (module docstring)."""
+    lms, world = _detect_once(rgb, cfg)
+    if not cfg.flip_test:
+        return lms, world
+    try:
+        f_lms, f_world = _detect_once(rgb[:, ::-1], cfg)
+    except Rejected:
+        return lms, world
+    f_lms = unmirror(f_lms, rgb.shape[1])
+    swap = match_flipped(lms, f_lms, cfg.flip_max_disagreement)
+    if swap is None:
+        return lms, world
+    sides = list(BLAZEPOSE_MIRROR) if swap else list(range(len(lms)))
+    if world is not None and f_world is not None:
+        world = (world + unmirror(f_world, None)[sides]) / 2
+    return (lms + f_lms[sides]) / 2, world
 
 
 def detect_hands(rgb: np.ndarray, blazepose: np.ndarray, cfg: PoseConfig) -> dict[str, np.ndarray | None]:
