@@ -404,7 +404,7 @@ boothavatar:                # stage 2: distil the canonical NeRF avatar -> booth
     samples_per_ray: 48     # stratified samples per photo ray, over the stretch where it passes near the posed body
     max_distance: 0.04      # samples farther than this from the posed body are empty (m)
     dilate_px: 2            # outside-mask pixels this close to the fitted body are "unknown" (occluders): never sampled
-    edge_margin: 0.0        # person pixels this close (m) to a seam of the fitted body in the photo (two limbs meeting, one part over another) teach the silhouette but no colour: there a small fit error hands a pixel to the wrong limb (0 = every pixel's colour)
+    edge_margin: 0.0        # person pixels this close (m) to a seam of the fitted body in the photo (two limbs meeting, one part over another) teach the silhouette but no colour: there a small fit error hands a pixel to the wrong limb (0 = every pixel's colour; 1 and 2 cm predicted synth5's held-out photos no better)
     blur: 0.01              # each photo's person colours are averaged over a Gaussian of this radius (m at the body's depth) before they teach: the fit places a photo a centimetre or two off, so the colour to expect is the photo's averaged over that error (0 = sharp)
     round_trip_tolerance: 0.02  # drop samples whose canonical point does not skin back within this (m)
     rays_per_step: 1024     # photo rays per step
