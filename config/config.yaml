@@ -103,7 +103,7 @@ profiles:
     diffusion: {base_model: tiny, controlnet: tiny}
     priors: {num_images: 16, resolution: 64, steps: 10}
     nerf:
-      field: {hash_grid: {n_levels: 12, log2_table_size: 15, max_resolution: 512}, hidden_dim: 32, mesh_prior: {shell_width: 0.003, grid_resolution: 128}}
+      field: {hash_grid: {n_levels: 12, log2_table_size: 15, max_resolution: 512}, hidden_dim: 32}
       export: {turntable_frames: 24, turntable_size: 256, mesh_resolution: 128}
     bodyfit: {global_iters: 40, pose_iters: 100, refine_iters: 80}
     boothavatar:
@@ -126,7 +126,7 @@ profiles:
     priors: {num_images: 2, resolution: 64, steps: 2, batch_size: 2}
     controlbooth: {max_steps: 2, resolution: 64, gradient_checkpointing: true, checkpoint_every: 1, sample_steps: 2, sample_views: [front]}
     nerf:
-      field: {hash_grid: {n_levels: 8, log2_table_size: 14, max_resolution: 256}, hidden_dim: 32, mesh_prior: {shell_width: 0.003, grid_resolution: 64}}
+      field: {hash_grid: {n_levels: 8, log2_table_size: 14, max_resolution: 256}, hidden_dim: 32, mesh_prior: {grid_resolution: 64}}
       export: {turntable_frames: 4, turntable_size: 64, mesh_resolution: 64}
     bodyfit: {global_iters: 10, pose_iters: 10, refine_iters: 10, refine_rounds: 1}
     boothavatar:
@@ -290,9 +290,10 @@ nerf:                       # the avatar's Instant-NGP field, occupancy grid, re
     precision: fp32             # the MLPs' compute: fp32 | bf16 | fp16 (autocast; weights, Adam state and densities stay fp32; fp16 on CUDA only). bf16 is the fast choice on a recent GPU
     mesh_prior:
       sigma_inside: 100.0       # density (1/m) inside the body mesh at initialization: ~opaque through 5 cm
-      shell_width: 0.01         # metres: width of the smooth sigmoid shell around the mesh surface
+      shell_width: 0.003        # metres: width of the smooth sigmoid shell around the mesh surface
+      surface_offset: 0.003     # metres the shell is moved inward, so the untrained field renders its mesh's own silhouette: centred on the surface, the shell's outer half turns a grazing ray half opaque 3-5 mm outside it (silhouette IoU against the mesh's raster on synth5's bodies at 512 px: 0.95-0.96 centred, 0.97-0.98 moved 2.5-3.5 mm; 0 = centred)
       min_log_bias: -8.0        # floor of the log-density bias far outside the body (keeps growth possible)
-      grid_resolution: 96       # SDF/bias grid cells along the longest bbox side (trilinearly sampled)
+      grid_resolution: 128      # SDF/bias grid cells along the longest bbox side (trilinearly sampled)
       padding: 0.12             # metres added around the mesh bbox to form the field's bbox (hair, clothes)
   occupancy:
     resolution: 64              # cells along the longest bbox side (other sides proportional)
@@ -343,6 +344,7 @@ bodyfit:                    # the album body fit (rule bodyfit -> bodyfit/<subje
   joint_limit_weight: 10.0  # weight of a pose's excess over human anatomy: ball joints outside their ranges, elbows bent backward, knees forward or sideways (0 = no limits)
   joint_limit_margin_deg: 10.0  # how far past those ranges a joint goes for free (degrees)
   twist_prior: 0.001     # weight of the squared turn of the chest against the pelvis (radians, about the vertical): without it a stride seen at an angle fits as well by a turned pelvis under a counter-turned chest
+  fit_girth: false      # after the refinement, the girth parameter (Anny's weight) moved until the fitted bodies cover as much of the photos as their masks (the median area ratio; pfavatar/body/girth.py). synth5 height track: GT views 23.92 -> 23.99 dB, held-out photos (psnr_union) 15.11 -> 15.04 dB
   shape_prior: 0.02     # weight of the squared distance of the shape from its starting value
   silhouette_weight: 5.0  # weight of the silhouette chamfer relative to the keypoint term (synth5 height track, held-out photos: 1 -> 12.59 dB, 3 -> 12.99, 5 -> 13.10)
   silhouette_vertices: 2500  # body vertices projected for the silhouette term

@@ -21,6 +21,7 @@ from annotated_types import Ge, Interval
 from pfavatar.avatar.trainer import render_cameras
 from pfavatar.body.camera import Camera
 from pfavatar.config import NonNegativeInt
+from pfavatar.evaluate.metrics import evaluate_views
 from pfavatar.io.atomic import write_json
 from pfavatar.nerf.export import cell_size, extract_mesh, write_glb, write_turntable
 from pfavatar.io.images import read_image, write_png
@@ -83,6 +84,12 @@ def write_avatar_files(folder: Path, field, occupancy, cams: list[Camera], cfg: 
             log.info("exports: %d faces, texture vs NeRF PSNR %.2f dB (%.2f dB in the silhouettes)",
                      len(mesh.faces), fidelity["psnr"], fidelity["psnr_union"])
     return views
+
+
+def score_views(views: list[dict], gts: list[tuple[np.ndarray, np.ndarray]]) -> dict:
+    """`evaluate_views` of `render_cameras` dicts against GT views: their premultiplied colour
+    with their alpha, so a half-covered edge pixel scores as the composite a viewer sees."""
+    return evaluate_views([(v["premultiplied"], v["alpha"]) for v in views], gts)
 
 
 def gt_views_folder(album: Path) -> Path | None:

@@ -313,13 +313,16 @@ class BoothAvatar:
 
 @torch.no_grad()
 def render_cameras(field, occupancy, cameras: list[Camera], nerf_cfg: NerfConfig, bg=(1.0, 1.0, 1.0)) -> list[dict]:
-    """Straight (not premultiplied) RGB, alpha and depth (of the visible surface, along the ray) per camera, as numpy."""
+    """Per camera, as numpy: straight (not premultiplied) RGB, premultiplied RGB (what the image
+    metrics take with the alpha), alpha, depth (of the visible surface, along the ray) and the
+    composite over `bg`."""
     views = []
     for cam in cameras:
         out = {k: v.cpu() for k, v in render(field, occupancy, cam, bg_color=torch.zeros(3), cfg=nerf_cfg.render).items()
                if torch.is_tensor(v) and v.ndim > 0}
         a = out["opacity"].clamp(0, 1)
         rgb = (out["rgb"] / a[..., None].clamp(min=1e-4)).clamp(0, 1)
-        views.append({"rgb": rgb.numpy(), "alpha": a.numpy(), "depth": (out["depth"] / a.clamp(min=1e-4)).numpy(),
+        views.append({"rgb": rgb.numpy(), "premultiplied": out["rgb"].clamp(0, 1).numpy(), "alpha": a.numpy(),
+                      "depth": (out["depth"] / a.clamp(min=1e-4)).numpy(),
                       "composite": (out["rgb"] + (1 - a[..., None]) * torch.tensor(bg)).clamp(0, 1).numpy()})
     return views

@@ -58,10 +58,11 @@ class AlbumFit:
     photos: list[PhotoFit]
     source: str = "fitted"
     stature: dict = field(default_factory=dict)  # {"value_m", "given_m", "source": given | fitted | ground_truth}
+    girth: dict = field(default_factory=dict)  # {"parameter", "start", "value", "area_ratio_start", "area_ratio", "photos"}: the masks' girth step, when it ran
 
     def to_json(self) -> dict:
         return {"source": self.source, "body": self.body.to_json(), "stature": self.stature,
-                "photos": [p.to_json(self.body) for p in self.photos]}
+                **({"girth": self.girth} if self.girth else {}), "photos": [p.to_json(self.body) for p in self.photos]}
 
     def by_id(self) -> dict[str, PhotoFit]:
         return {p.id: p for p in self.photos}
@@ -82,7 +83,7 @@ class AlbumFit:
                 keypoint_error=_num(r.get("keypoint_error")), keypoint_error_px=_num(r.get("keypoint_error_px")),
                 keypoints_used=int(r.get("keypoints", 0)), silhouette_iou=_num(r.get("silhouette_iou")),
                 used=bool(r.get("used", fitted)), reason=r.get("reason", ""), facing=r.get("facing") or {}))
-        return cls(body, photos, d.get("source", "fitted"), d.get("stature") or {})
+        return cls(body, photos, d.get("source", "fitted"), d.get("stature") or {}, d.get("girth") or {})
 
 
 def _num(v) -> float:

@@ -84,6 +84,9 @@ class AnnyModel(BodyModel):
     def stature_parameter(self) -> str:
         return "height"
 
+    def girth_parameter(self) -> str:
+        return "weight"
+
     def typical_shape(self, class_word: str = "") -> dict[str, float]:
         # Anny's age 0.5 is a teenager (0.67: young adult); at age 0.7, height 0.36 is about
         # 1.70 m at gender 0.5, the adult mean (1.64 m female, 1.78 m male).

@@ -10,7 +10,9 @@ Stages, all batched over the album's photos in one Adam loop each:
    ambiguous in 2D), on the keypoints;
 2. camera + body pose, on the keypoints; the best hypothesis per photo is kept;
 3. `refine_rounds` rounds of camera + pose + the shared shape, on keypoints and silhouettes
-   (the shape through the linearised body of `pfavatar.body.fit_rig`).
+   (the shape through the linearised body of `pfavatar.body.fit_rig`);
+4. with `fit_girth`, the body's girth parameter set from the masks' area (`pfavatar.body.girth`:
+   the chamfer leaves the width to the pose errors, the area does not).
 
 Poses are anatomical: elbows and knees are hinges and every joint pays for leaving its range
 (`pfavatar.body.fit_rig`), which removes most of the depth flips one photo allows.
@@ -54,6 +56,7 @@ from pfavatar.body.fit_facing import choose_facing, colour_disagreement, facing_
 from pfavatar.body.fit_rig import FitRig
 from pfavatar.body.fit_terms import (Silhouettes, iou, keypoint_loss, mask_size, photo_camera, project, silhouette,
                                      world_direction_loss)
+from pfavatar.body.girth import GirthView, fit_girth
 from pfavatar.body.model import Body, BodyModel, CanonicalPose
 from pfavatar.body.stature import hold_stature, stature_record
 from pfavatar.config import Count, Fraction, NonNegative, NonNegativeInt, Positive
@@ -93,6 +96,7 @@ class FitConfig:
     joint_limit_weight: NonNegative = 10.0  # weight of the squared excess (radians) of a joint over its anatomical range (0 = no limits)
     joint_limit_margin_deg: NonNegative = 10.0  # how far past the anatomical ranges a joint may go for free (degrees)
     twist_prior: NonNegative = 0.001  # weight of the squared turn of the chest against the pelvis (radians, about the vertical): without it a stride seen at an angle fits as well by a turned pelvis
+    fit_girth: bool = False  # after the refinement, the girth parameter (Anny's weight) moved until the fitted bodies cover as much of the photos as their masks (the median area ratio; `pfavatar.body.girth`); off: on synth5 it predicted the held-out photos 0.07 dB worse
     shape_prior: NonNegative = 0.02  # weight of the squared distance of the shape from its configured value
     silhouette_weight: NonNegative = 5.0  # weight of the silhouette chamfer relative to the keypoint term: the keypoints leave the shape and the turn open (they even prefer a wrong shape), the mask does not
     silhouette_vertices: Annotated[int, Ge(100)] = 2500  # body vertices projected for the silhouette term
@@ -176,6 +180,7 @@ def fit_album(model: BodyModel, shape: dict[str, float], canonical: CanonicalPos
         vidx = np.concatenate([vidx, face[np.linspace(0, len(face) - 1, FACE_VERTICES).round().astype(int)]])
     rig = FitRig(model, body, names, cfg.shape_step, vidx)
     out = [PhotoFit(p.id, None, None, reason="too few keypoints") for p in photos]
+    girth: dict = {}
     if usable:
         sel = [photos[i] for i in usable]
         N, H = len(sel), cfg.yaw_starts * (2 if cfg.mirror_hypotheses else 1)
@@ -194,10 +199,26 @@ def fit_album(model: BodyModel, shape: dict[str, float], canonical: CanonicalPos
         sils = Silhouettes([p.mask for p in sel], [(p.width, p.height) for p in sel], cfg.mask_resolution, cfg.contour_points, rng)
         body, rig = _refine(model, body, rig, names, batch, sils, held, cfg)
         fits = _report(rig, sel, batch, best, ruled, cfg)
+        if cfg.fit_girth and model.girth_parameter() in names:
+            body, girth = fit_girth(model, body, _girth_views(sel, fits, batch.face_w > 0, cfg), held)
         _judge(body, sel, fits, batch.face_w > 0, cfg)
         for i, fit in zip(usable, fits):
             out[i] = fit
-    return AlbumFit(body, out, stature=stature_record(body, cfg.height_m, held, shape_given=not cfg.fit_shape and bool(shape)))
+    return AlbumFit(body, out, stature=stature_record(body, cfg.height_m, held, shape_given=not cfg.fit_shape and bool(shape)),
+                    girth=girth)
+
+
+def _girth_views(photos: list[PhotoInput], fits: list[PhotoFit], close_up: torch.Tensor, cfg: FitConfig) -> list[GirthView]:
+    """The fitted photos with a mask, face close-ups aside (their fit rests on guessed shoulders),
+    at the mask resolution."""
+    views = []
+    for p, fit, cu in zip(photos, fits, close_up.tolist()):
+        if p.mask is None or cu:
+            continue
+        small = fit.camera.resized(*mask_size(p.width, p.height, cfg.mask_resolution))
+        m = cv2.resize(np.asarray(p.mask, np.float32), (small.width, small.height), interpolation=cv2.INTER_AREA) > 0.5
+        views.append(GirthView(fit.pose, small, m))
+    return views
 
 
 def _hypotheses(rig: FitRig, photos: list[PhotoInput], cfg: FitConfig) -> _Batch:

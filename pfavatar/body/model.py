@@ -99,6 +99,10 @@ class BodyModel(abc.ABC):
         """The shape parameter that sets the stature most directly (held to a given height)."""
         return self.shape_names()[0]
 
+    def girth_parameter(self) -> str | None:
+        """The shape parameter that sets the body's width at a given stature (fitted to the masks' area), if any."""
+        return None
+
     def typical_shape(self, class_word: str = "") -> dict[str, float]:
         """Where a shape fit starts, for parameters the user did not set: a typical adult
         (of the subject's class word, e.g. "woman", where the model has a gender parameter)."""

@@ -19,7 +19,7 @@ import numpy as np
 import torch
 
 from pfavatar.avatar.render import (
-    GT_YAWS, RenderOutputsConfig, gt_views_folder, load_gt, protocol_cameras, summary_page, write_avatar_files,
+    GT_YAWS, RenderOutputsConfig, gt_views_folder, load_gt, protocol_cameras, score_views, summary_page, write_avatar_files,
 )
 from pfavatar.avatar.saved import Avatar, load_avatar
 from pfavatar.avatar.trainer import init_field, render_cameras
@@ -30,7 +30,6 @@ from pfavatar.config import from_dict
 from pfavatar.entry import common
 from pfavatar.evaluate.fit_accuracy import fit_accuracy, refined_fit
 from pfavatar.evaluate.holdout import holdout_scores, load_holdout_inputs
-from pfavatar.evaluate.metrics import evaluate_views
 from pfavatar.evaluate.models import EvaluateConfig, load_networks
 from pfavatar.io.atomic import atomic_dir, write_json
 from pfavatar.io.images import read_image, write_png
@@ -91,11 +90,11 @@ def evaluate(tmp: Path, views: list[dict], cams, avatar: Avatar, inits: dict, gt
         gts = load_gt(gt_folder, cfg.view_size)
         for yaw, (rgb, _) in zip(GT_YAWS, gts):
             write_png(tmp / "views" / f"gt_{yaw:03d}.png", rgb)
-        evaluation["avatar"] = evaluate_views([(v["rgb"], v["alpha"]) for v in views], gts)
+        evaluation["avatar"] = score_views(views, gts)
         for key, (init, init_occ) in inits.items():
             with torch.no_grad():
                 iv = render_cameras(init, init_occ, cams, nerf_cfg)
-            evaluation[key] = evaluate_views([(v["rgb"], v["alpha"]) for v in iv], gts)
+            evaluation[key] = score_views(iv, gts)
         evaluation["gt"] = str(gt_folder)
     if held_out:
         networks = load_networks(from_dict(EvaluateConfig, json.loads(args.evaluate), prefix="evaluate"), families=("lpips",))

@@ -37,6 +37,8 @@ FIGURES: dict[str, tuple[str, tuple[str, ...], str]] = {
     "holdout_lpips": ("{avatar}/evaluation.json", ("holdout", "avatar", "mean", "lpips"), "{:.3f}"),
     "holdout_coverage": ("{avatar}/evaluation.json", ("holdout", "avatar", "mean", "coverage"), "{:.3f}"),
     "holdout_psnr_covered": ("{avatar}/evaluation.json", ("holdout", "avatar", "mean", "psnr_covered"), "{:.2f}"),
+    "holdout_psnr_union": ("{avatar}/evaluation.json", ("holdout", "avatar", "mean", "psnr_union"), "{:.2f}"),
+    "holdout_mask_iou": ("{avatar}/evaluation.json", ("holdout", "avatar", "mean", "mask_iou"), "{:.3f}"),
     "holdout_unseen": ("{avatar}/evaluation.json", ("holdout", "avatar", "mean", "unseen"), "{:.3f}"),
     "holdout_psnr_unseen": ("{avatar}/evaluation.json", ("holdout", "avatar", "mean", "psnr_unseen"), "{:.2f}"),
     "holdout_body_psnr": ("{avatar}/evaluation.json", ("holdout", "body_init", "mean", "psnr"), "{:.2f}"),
@@ -163,7 +165,9 @@ def to_markdown(rows: list[Row], title: str) -> str:
              "Scores against the synthetic ground truth (avatar: 4 canonical GT views, full image, union of masks "
              "and PuzzleAvatar's protocol; body fit: album photos); gain = avatar minus its untextured fitted body; "
              "holdout_*: held-out album photos inside their person masks (no ground truth needed; coverage: the share "
-             "of the mask the render reaches, psnr_covered: the PSNR there; unseen: the share showing surface no trained "
+             "of the mask the render reaches, psnr_covered: the PSNR there; psnr_union: the render over the photo itself, "
+             "scored over the union of the mask and the render's cover, so a render spilling past the person pays; "
+             "mask_iou: that cover against the mask; unseen: the share showing surface no trained "
              "photo saw, psnr_unseen: the PSNR there); "
              "wall time per stage in seconds. n/a = not available."]
     for track in dict.fromkeys(r["track"] for r in rows):

@@ -9,7 +9,11 @@ the means of their per-pixel maps over the mask (as the `union` protocol of
 small or off to one side), the white background is scored against the photo and dominates the
 PSNR whatever the texture: `coverage` (the share of the mask the render covers) and
 `psnr_covered` (PSNR over the covered part) tell a registration error from a texture one; read
-them together, as a render that covers little can score well on what it does cover. `unseen`
+them together, as a render that covers little can score well on what it does cover. The mask
+alone never sees a render that spills past the person, so a wider avatar always scores better in
+it: `psnr_union` composites the render over the photo itself and scores the union of the mask
+and the render's cover (spill over the background costs as a gap in the person does), and
+`mask_iou` is the cover's IoU with the mask. `unseen`
 (the share of the mask where the fitted body shows surface no trained photo saw,
 `pfavatar.body.coverage`) and `psnr_unseen` (the PSNR there) score what the avatar had to
 invent rather than copy: the back of an album of front views. A held-out
@@ -36,7 +40,7 @@ from pfavatar.body.raster import rasterize
 from pfavatar.evaluate.metrics import LpipsVgg, lpips_map, psnr, ssim_map
 from pfavatar.io.images import read_image
 
-METRICS = ("psnr", "ssim", "lpips", "coverage", "psnr_covered", "unseen", "psnr_unseen")
+METRICS = ("psnr", "ssim", "lpips", "coverage", "psnr_covered", "unseen", "psnr_unseen", "mask_iou", "psnr_union")
 
 
 def masked_scores(pred: np.ndarray, opacity: np.ndarray, photo: np.ndarray, mask: np.ndarray,
@@ -46,13 +50,17 @@ def masked_scores(pred: np.ndarray, opacity: np.ndarray, photo: np.ndarray, mask
     one half, and the PSNR there (nan where it covers nothing); the same for the `unseen` pixels
     (HxW bool: surface no trained photo saw; none when not given)."""
     _, s_map = ssim_map(pred, photo)
-    covered = mask & (np.asarray(opacity) > 0.5)
+    drawn = np.asarray(opacity) > 0.5
+    covered = mask & drawn
+    union = mask | drawn
     unseen = mask & (np.zeros_like(mask) if unseen is None else np.asarray(unseen, bool))
     share = max(int(mask.sum()), 1)
+    over_photo = pred + (1.0 - np.asarray(opacity, np.float32))[..., None] * (photo - 1.0)  # pred is over white
     return {"psnr": psnr(pred, photo, mask=mask), "ssim": float(s_map[mask].mean()),
             "lpips": float(lpips_map(lpips, pred, photo)[mask].mean()) if lpips is not None else None,
             "coverage": float(covered.sum() / share), "psnr_covered": psnr(pred, photo, mask=covered),
-            "unseen": float(unseen.sum() / share), "psnr_unseen": psnr(pred, photo, mask=unseen)}
+            "unseen": float(unseen.sum() / share), "psnr_unseen": psnr(pred, photo, mask=unseen),
+            "mask_iou": float(covered.sum() / max(int(union.sum()), 1)), "psnr_union": psnr(over_photo, photo, mask=union)}
 
 
 def unseen_pixels(body: Body, pose: Pose, camera: Camera, seen: np.ndarray) -> np.ndarray:

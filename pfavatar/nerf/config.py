@@ -40,9 +40,10 @@ class HashGridConfig:
 @dataclass(frozen=True)
 class MeshPriorConfig:
     sigma_inside: Positive = 100.0  # density (1/m) inside the body mesh at initialization: ~opaque through 5 cm
-    shell_width: Positive = 0.01  # metres: width of the smooth sigmoid shell around the mesh surface
+    shell_width: Positive = 0.003  # metres: width of the smooth sigmoid shell around the mesh surface
+    surface_offset: NonNegative = 0.003  # metres the shell is moved inward: its outer half alone turns a grazing ray half opaque 3-5 mm outside the mesh, so the untrained field would render the body that much wider than its mesh (0 = the shell centred on the surface)
     min_log_bias: Annotated[float, Le(0)] = -8.0  # floor of the log-density bias far outside the body (keeps growth possible)
-    grid_resolution: Annotated[int, Ge(8)] = 96  # SDF/bias grid cells along the longest bbox side (trilinearly sampled)
+    grid_resolution: Annotated[int, Ge(8)] = 128  # SDF/bias grid cells along the longest bbox side (trilinearly sampled)
     padding: NonNegative = 0.12  # metres added around the mesh bbox to form the field's bbox (hair, clothes)
 
 

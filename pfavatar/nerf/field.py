@@ -182,7 +182,7 @@ class AvatarField(nn.Module):
     def init_from_mesh(self, vertices, faces, fit_bbox: bool = True) -> None:
         """Make the body mesh's interior dense: set the prior grid (and, by default, the bbox).
 
-        Target density sigma0(x) = sigma_inside * sigmoid(-sdf(x) / shell_width); the stored
+        Target density sigma0(x) = sigma_inside * sigmoid(-(sdf(x) + surface_offset) / shell_width); the stored
         bias is activation^-1(sigma0), floored at min_log_bias, so an untrained MLP (raw ~ 0)
         renders the body.
         """
@@ -201,7 +201,7 @@ class AvatarField(nn.Module):
         pts = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
         spacing = float((hi - lo).max() / pc.grid_resolution) / 3
         sdf = mesh_signed_distance(v, faces, pts, spacing=min(spacing, pc.shell_width / 2), near=6 * pc.shell_width)
-        sigma0 = pc.sigma_inside / (1.0 + np.exp(np.clip(sdf / pc.shell_width, -50, 50)))
+        sigma0 = pc.sigma_inside / (1.0 + np.exp(np.clip((sdf + pc.surface_offset) / pc.shell_width, -50, 50)))
         if self.cfg.density_activation == "trunc_exp":
             bias = np.log(np.maximum(sigma0, 1e-30))
         else:  # softplus^-1(s) = log(expm1(s))

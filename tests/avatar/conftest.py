@@ -25,10 +25,14 @@ def outfit_colors(body) -> torch.Tensor:
 
 @pytest.fixture(scope="session")
 def small_nerf():
-    from pfavatar.nerf.config import FieldConfig, HashGridConfig, NerfConfig, OccupancyConfig, RenderConfig
+    from pfavatar.nerf.config import FieldConfig, HashGridConfig, MeshPriorConfig, NerfConfig, OccupancyConfig, RenderConfig
 
+    # 3 cm render steps: a shell as wide as a third of a step (not the 3 mm one of real runs) keeps
+    # the body's edge from falling between samples
+    prior = MeshPriorConfig(shell_width=0.01, surface_offset=0.0, grid_resolution=96)
     return NerfConfig(
-        field=FieldConfig(hash_grid=HashGridConfig(n_levels=8, log2_table_size=14, max_resolution=256), hidden_dim=32),
+        field=FieldConfig(hash_grid=HashGridConfig(n_levels=8, log2_table_size=14, max_resolution=256), hidden_dim=32,
+                          mesh_prior=prior),
         occupancy=OccupancyConfig(resolution=32, update_every=8, warmup_steps=0),
         render=RenderConfig(step_size=0.03, max_steps=100),
     )

@@ -9,9 +9,8 @@ from pfavatar.avatar import album_term
 from pfavatar.avatar.album_term import AlbumConfig, AlbumTerm
 from pfavatar.avatar.surface_fill import seen_colours
 from pfavatar.avatar.photo_rays import PhotoSource
-from pfavatar.avatar.render import load_gt, protocol_cameras
+from pfavatar.avatar.render import load_gt, protocol_cameras, score_views
 from pfavatar.avatar.trainer import BoothAvatar, BoothAvatarConfig, TrainConfig, WeightsConfig, render_cameras
-from pfavatar.evaluate.metrics import evaluate_views
 
 
 def test_album_term_raises_in_mask_psnr(album, small_nerf):
@@ -26,7 +25,7 @@ def test_album_term_raises_in_mask_psnr(album, small_nerf):
 
     def score():
         views = render_cameras(trainer.field, trainer.occupancy, cams, small_nerf)
-        return evaluate_views([(v["rgb"], v["alpha"]) for v in views], gts)["mean"]
+        return score_views(views, gts)["mean"]
 
     before = score()
     for step in range(cfg.train.steps):

@@ -1,4 +1,4 @@
-"""Held-out photos are scored inside their person mask only."""
+"""Held-out photos are scored inside their person mask, and over the union with the render's cover."""
 
 import math
 
@@ -38,6 +38,22 @@ def test_a_render_that_misses_part_of_the_person_is_told_from_a_wrong_texture():
     assert wrong["psnr_covered"] == pytest.approx(20.0, abs=1e-3) and wrong["coverage"] == pytest.approx(0.5)
     nothing = masked_scores(pred, np.zeros((48, 32)), photo, mask)
     assert nothing["coverage"] == 0.0 and math.isnan(nothing["psnr_covered"])
+
+
+def test_a_render_spilling_past_the_person_pays_in_the_union_only():
+    """A render exact on the person and drawn over the background around it as well: the mask's
+    PSNR cannot see the spill; the union's, over the photo itself, and the mask IoU do."""
+    photo = np.random.default_rng(2).uniform(0.2, 0.8, (48, 32, 3)).astype(np.float32)
+    mask = np.zeros((48, 32), bool)
+    mask[8:40, 8:24] = True
+    tight = masked_scores(np.where(mask[..., None], photo, 1.0), mask.astype(float), photo, mask)
+    assert tight["psnr_union"] == float("inf") and tight["mask_iou"] == 1.0
+    wide = np.zeros((48, 32), bool)
+    wide[6:42, 6:26] = True  # two pixels of spill all round, painted grey
+    pred = np.where(mask[..., None], photo, np.where(wide[..., None], 0.5, 1.0)).astype(np.float32)
+    s = masked_scores(pred, wide.astype(float), photo, mask)
+    assert s["psnr"] == float("inf")  # the mask alone rewards the spill
+    assert s["psnr_union"] < 25 and s["mask_iou"] == pytest.approx(mask.sum() / wide.sum())
 
 
 def test_the_surface_no_trained_photo_saw_is_scored_apart():

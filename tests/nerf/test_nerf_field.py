@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 
+import numpy as np
 import pytest
 import torch
 import trimesh
@@ -19,7 +20,8 @@ from pfavatar.nerf.render import render
 def box_field(small_cfg, activation="trunc_exp"):
     box = trimesh.creation.box((0.4, 1.0, 0.3))
     box.apply_translation([0.0, 0.5, 0.0])
-    cfg = replace(small_cfg.field, density_activation=activation, mesh_prior=MeshPriorConfig(grid_resolution=48))
+    cfg = replace(small_cfg.field, density_activation=activation,
+                  mesh_prior=MeshPriorConfig(shell_width=0.01, surface_offset=0.0, grid_resolution=48))
     field = AvatarField(cfg)
     field.init_from_mesh(box.vertices, box.faces)
     return field
@@ -135,3 +137,28 @@ def test_an_untrained_field_renders_the_same_without_its_hash_lookups(body_field
     assert full["opacity"].max() > 0.9  # the body is in the picture
     for key in ("rgb", "opacity", "depth"):
         assert (full[key] - short[key]).abs().max() < 1e-3, key
+
+
+def test_the_surface_offset_puts_the_priors_silhouette_on_the_meshs(small_cfg):
+    """A grazing ray crosses centimetres of the shell's outer half: without the offset the untrained
+    field renders a limb wider than its mesh; moved in by a shell width, it renders the mesh's own."""
+    from pfavatar.body.camera import Camera
+    from pfavatar.body.raster import rasterize
+
+    limb = trimesh.creation.cylinder(radius=0.06, height=0.8, sections=48)
+    limb.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [1, 0, 0]))
+    limb.apply_translation([0.0, 0.5, 0.0])
+    cam = Camera.orbit(0, 0, 1.2, 20.0, 160, 160, target=(0, 0.5, 0))  # 2.6 mm pixels
+    truth = rasterize(cam, torch.tensor(limb.vertices, dtype=torch.float32), torch.tensor(limb.faces)).mask.numpy()
+    areas = {}
+    for offset in (0.0, 0.003):
+        prior = MeshPriorConfig(shell_width=0.003, grid_resolution=128, surface_offset=offset)
+        field = AvatarField(replace(small_cfg.field, mesh_prior=prior))
+        field.init_from_mesh(limb.vertices, limb.faces)
+        occ = OccupancyGrid(OccupancyConfig(), field=field)
+        occ.update(field)
+        with torch.no_grad():
+            alpha = render(field, occ, cam, cfg=small_cfg.render)["opacity"].numpy() > 0.5
+        areas[offset] = alpha.sum() / truth.sum()
+    assert areas[0.0] > 1.03, areas  # the shell's outer half widens the silhouette
+    assert abs(areas[0.003] - 1.0) < 0.015, areas
