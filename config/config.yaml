@@ -346,7 +346,7 @@ bodyfit:                    # the album body fit (rule bodyfit -> bodyfit/<subje
   twist_prior: 0.001     # weight of the squared turn of the chest against the pelvis (radians, about the vertical): without it a stride seen at an angle fits as well by a turned pelvis under a counter-turned chest
   fit_girth: false      # after the refinement, the girth parameter (Anny's weight) moved until the fitted bodies cover as much of the photos as their masks (the median area ratio; pfavatar/body/girth.py). synth5 height track: GT views 23.92 -> 23.99 dB, held-out photos (psnr_union) 15.11 -> 15.04 dB
   shape_prior: 0.02     # weight of the squared distance of the shape from its starting value
-  silhouette_weight: 5.0  # weight of the silhouette chamfer relative to the keypoint term (synth5 height track, held-out photos: 1 -> 12.59 dB, 3 -> 12.99, 5 -> 13.10)
+  silhouette_weight: 1.0  # weight of the silhouette chamfer relative to the keypoint term (synth5 height track, held-out photos by psnr_union: 5 -> 15.11 dB, 1 -> 15.29, better on all five subjects; inside the masks alone, which a render hugging the mask games, 5 had looked better)
   silhouette_vertices: 2500  # body vertices projected for the silhouette term
   contour_points: 300   # mask contour pixels per photo in the silhouette term
   mask_resolution: 256  # longer side at which masks are compared (px)

@@ -98,7 +98,7 @@ class FitConfig:
     twist_prior: NonNegative = 0.001  # weight of the squared turn of the chest against the pelvis (radians, about the vertical): without it a stride seen at an angle fits as well by a turned pelvis
     fit_girth: bool = False  # after the refinement, the girth parameter (Anny's weight) moved until the fitted bodies cover as much of the photos as their masks (the median area ratio; `pfavatar.body.girth`); off: on synth5 it predicted the held-out photos 0.07 dB worse
     shape_prior: NonNegative = 0.02  # weight of the squared distance of the shape from its configured value
-    silhouette_weight: NonNegative = 5.0  # weight of the silhouette chamfer relative to the keypoint term: the keypoints leave the shape and the turn open (they even prefer a wrong shape), the mask does not
+    silhouette_weight: NonNegative = 1.0  # weight of the silhouette chamfer relative to the keypoint term: the keypoints leave the shape and the turn open (they even prefer a wrong shape), the mask does not; a heavier chamfer hugs the masks and places the photos' colours worse
     silhouette_vertices: Annotated[int, Ge(100)] = 2500  # body vertices projected for the silhouette term
     contour_points: Count = 300  # mask contour pixels per photo in the silhouette term
     mask_resolution: Annotated[int, Ge(32)] = 256  # longer side at which masks are compared (px)
