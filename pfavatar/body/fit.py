@@ -50,7 +50,7 @@ from annotated_types import Ge, Interval
 
 from pfavatar.body import kinematics as kin
 from pfavatar.body.album_fit import AlbumFit, PhotoFit, PhotoInput
-from pfavatar.body.camera import look_at, orbit_eye
+from pfavatar.body.camera import Camera, look_at, orbit_eye
 from pfavatar.body.facing import mirrored
 from pfavatar.body.fit_facing import choose_facing, colour_disagreement, facing_angles, rule_out_facing_away
 from pfavatar.body.fit_rig import FitRig
@@ -215,10 +215,15 @@ def _girth_views(photos: list[PhotoInput], fits: list[PhotoFit], close_up: torch
     for p, fit, cu in zip(photos, fits, close_up.tolist()):
         if p.mask is None or cu:
             continue
-        small = fit.camera.resized(*mask_size(p.width, p.height, cfg.mask_resolution))
-        m = cv2.resize(np.asarray(p.mask, np.float32), (small.width, small.height), interpolation=cv2.INTER_AREA) > 0.5
-        views.append(GirthView(fit.pose, small, m))
+        views.append(GirthView(fit.pose, *_mask_view(p, fit, cfg)))
     return views
+
+
+def _mask_view(photo: PhotoInput, fit: PhotoFit, cfg: FitConfig) -> tuple[Camera, np.ndarray]:
+    """The photo's fitted camera and its person mask (bool), both at the mask resolution."""
+    small = fit.camera.resized(*mask_size(photo.width, photo.height, cfg.mask_resolution))
+    m = cv2.resize(np.asarray(photo.mask, np.float32), (small.width, small.height), interpolation=cv2.INTER_AREA) > 0.5
+    return small, m
 
 
 def _hypotheses(rig: FitRig, photos: list[PhotoInput], cfg: FitConfig) -> _Batch:
@@ -400,8 +405,7 @@ def _judge(body: Body, photos: list[PhotoInput], fits: list[PhotoFit], close_up:
         if np.isfinite(d) and typical > 0:
             fit.facing["colour_disagreement"] = round(float(d / typical), 3)
         if p.mask is not None:
-            small = fit.camera.resized(*mask_size(p.width, p.height, cfg.mask_resolution))
-            m = cv2.resize(np.asarray(p.mask, np.float32), (small.width, small.height), interpolation=cv2.INTER_AREA) > 0.5
+            small, m = _mask_view(p, fit, cfg)
             fit.silhouette_iou = iou(silhouette(body, fit.pose, small), m)
         if fit.keypoint_error > cfg.max_error and not cu:
             fit.reason = f"keypoint fit error {fit.keypoint_error:.3f} > max_error {cfg.max_error}"

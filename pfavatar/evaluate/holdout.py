@@ -48,7 +48,9 @@ def masked_scores(pred: np.ndarray, opacity: np.ndarray, photo: np.ndarray, mask
     """PSNR, SSIM and LPIPS (None without the network) of `pred` against `photo` (HxWx3 in [0, 1])
     inside `mask` (HxW bool); the share of the mask where the render's `opacity` (HxW) exceeds
     one half, and the PSNR there (nan where it covers nothing); the same for the `unseen` pixels
-    (HxW bool: surface no trained photo saw; none when not given)."""
+    (HxW bool: surface no trained photo saw; none when not given); `mask_iou` of that cover against
+    the mask and `psnr_union`, `pred` (over white) recomposited over the photo and scored over the
+    union of the mask and the cover."""
     _, s_map = ssim_map(pred, photo)
     drawn = np.asarray(opacity) > 0.5
     covered = mask & drawn

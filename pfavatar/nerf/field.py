@@ -200,7 +200,7 @@ class AvatarField(nn.Module):
         axes = [np.linspace(lo[d], hi[d], shape[d]) for d in range(3)]
         pts = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
         spacing = float((hi - lo).max() / pc.grid_resolution) / 3
-        sdf = mesh_signed_distance(v, faces, pts, spacing=min(spacing, pc.shell_width / 2), near=6 * pc.shell_width)
+        sdf = mesh_signed_distance(v, faces, pts, spacing=min(spacing, pc.shell_width / 2), near=6 * pc.shell_width + pc.surface_offset)
         sigma0 = pc.sigma_inside / (1.0 + np.exp(np.clip((sdf + pc.surface_offset) / pc.shell_width, -50, 50)))
         if self.cfg.density_activation == "trunc_exp":
             bias = np.log(np.maximum(sigma0, 1e-30))
