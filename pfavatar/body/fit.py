@@ -21,13 +21,14 @@ The image terms (keypoints, a silhouette chamfer, optionally the detector's 3D b
 are in `pfavatar.body.fit_terms`, the choice between facing hypotheses by the album's colours in
 `pfavatar.body.fit_facing`. In a face close-up the detector extrapolates the neck, shoulders and
 ears of a body cut off below the shoulders and the keypoints shrink the head, so there the
-refinement holds the face's projected width to the detected face box's, and the photo is judged
-by its mask rather than by its keypoint error.
+refinement holds the face's projected width to the detected face box's, the guessed neck and
+shoulders are left out (`close_up_shoulders`: fitted to them, the torso turns away from the face
+to look as narrow), and the photo is judged by its mask rather than by its keypoint error.
 
 Cameras use the photo's focal length when known (EXIF), else `fov_deg`. Keypoints hardly see a
 camera's pitch in a photo cut off at the knees or the waist (the body leaning toward the camera
-projects alike), nor its roll where the spine can bend sideways, so two priors of a hand-held
-camera may hold each camera level and at a typical height above the body's ground. Absolute size is not
+projects alike), nor its roll where the spine can bend sideways, so priors of a hand-held camera
+hold it at a typical height above the body's ground there and, optionally, level. Absolute size is not
 observable (a taller body farther away projects the same), so the shape starts from, and is
 pulled towards, a typical adult of the subject's class word (`BodyModel.typical_shape`) over
 any shape the user configured; a given `height_m` holds its stature (`unknown_stature: typical`
@@ -67,6 +68,7 @@ log = logging.getLogger(__name__)
 FACE_VERTICES = 200  # face vertices the face-box term projects (appended to the silhouette's vertex subset when an album has a close-up)
 ANKLES = (10, 13)  # OpenPose-18
 BELOW_SHOULDERS = (3, 4, 6, 7, 8, 9, 10, 11, 12, 13)  # OpenPose-18 elbows, wrists, hips, knees, ankles
+NECK_SHOULDERS = (1, 2, 5)  # OpenPose-18 neck, right and left shoulder
 STATURE_SCALE = 0.005  # m: a stature this far from the given height costs as much as a photo's whole keypoint term
 
 
@@ -106,7 +108,8 @@ class FitConfig:
     roll_weight: NonNegative = 0.0  # weight of the squared sine of each camera's roll against the body's vertical: phones are held level and the person stands, so the body's sideways lean in a photo is mostly a wrong roll, which keypoints leave free where the spine can bend (0 = off)
     camera_height_m: Annotated[float, Ge(0)] = 1.35  # typical height of a hand-held camera above the ground (m), the centre of the camera-height prior
     camera_height_sd: Positive = 0.2  # spread of that prior (m)
-    camera_height_weight: NonNegative = 0.0  # weight of the squared z-score of each camera's height above the body's ground, in photos that show neither ankle and are no face close-up (taken at the face, whatever the stature): there it sets the camera's pitch, which the keypoints hardly see (0 = off)
+    camera_height_weight: NonNegative = 2e-4  # weight of the squared z-score of each camera's height above the body's ground, in photos that show neither ankle and are no face close-up (taken at the face, whatever the stature): there it sets the camera's pitch, which the keypoints hardly see (0 = off)
+    close_up_shoulders: bool = False  # fit a face close-up to the detector's neck and shoulders (false: they only place its start, its face keypoints, face box and mask fit it: the detector draws a cut-off body's shoulders 8-15 cm in, which turns the fitted torso against the head)
     face_box_weight: NonNegative = 1.0  # in a face close-up (no keypoint below the shoulders: the detector extrapolates the neck and shoulders of a body cut off there), the face's projected width is held to the detected face box's: squared log of their ratio (0 = off)
     world_weight: NonNegative = 0.0  # weight of the detector's 3D bone directions (BlazePose world keypoints, photos showing both hips) beside the keypoint term, to decide what 2D leaves open, a limb's depth or the body's turn; 0.01, about the ratio of their noises (2D residuals ~2 % of the person's size, 3D directions ~15 degrees off), was neutral on synth5 (0 = 2D only)
     world_scale: Positive = 0.5  # Geman-McClure scale of a bone's direction error (chord between unit vectors; 0.5 = 29 degrees)
@@ -186,6 +189,8 @@ def fit_album(model: BodyModel, shape: dict[str, float], canonical: CanonicalPos
         N, H = len(sel), cfg.yaw_starts * (2 if cfg.mirror_hypotheses else 1)
         hyp = _hypotheses(rig, sel, cfg)
         hyp.face_w = face_w.repeat_interleave(H)
+        if not cfg.close_up_shoulders:  # after the start, which they place at the right distance
+            hyp.conf[:, list(NECK_SHOULDERS)] *= (hyp.face_w == 0)[:, None]
         losses = _fit_keypoints(rig, hyp, cfg).view(N, H)
         with torch.no_grad():
             R = hyp.rotation()

@@ -200,6 +200,33 @@ def test_a_face_close_up_is_sized_by_its_face_box():
     assert all(f.used and f.facing.get("close_up") for f in fit.photos), [(f.reason, f.facing) for f in fit.photos]
 
 
+def test_a_face_close_ups_guessed_shoulders_leave_its_fit():
+    """The detector draws a cut-off body's neck and shoulders where it guesses them (on synth5 at
+    0.68-0.85 of their width). With `close_up_shoulders` off they only place a close-up's start:
+    no term of its fit counts them, while a photo that shows the body below them keeps them."""
+    model = AnnyModel()
+    true = model.build(model.typical_shape("woman"))
+    nose_y = float(true.keypoints()[0][0, 1])
+    photos = []
+    for i, (az, dist, target) in enumerate(((5, 0.75, nose_y - 0.04), (-15, 0.75, nose_y - 0.04), (20, 3.0, 0.85))):
+        cam = Camera.orbit(az, 5, dist, 45, 192, 256, target=(0, target, 0))
+        pose = true.make_pose({"head": [0.05 * i, 0.1 * i - 0.1, 0]})
+        posed = true.pose(pose)
+        kp = np.asarray(project_keypoints(true, cam, posed).body, np.float64)
+        kp[[2, 5], :2] = kp[1, :2] + 0.6 * (kp[[2, 5], :2] - kp[1, :2])
+        face, _ = cam.project(posed.vertices[true.region_mask("face")].numpy())
+        box = (*face.min(0).tolist(), *face.max(0).tolist())
+        photos.append(PhotoInput(f"c{i}", kp, 192, 256, silhouette(true, pose, cam).astype(np.float32), face_seen=True, face_box=box))
+    seen = [int((p.keypoints[:, 2] >= FAST.min_confidence).sum()) for p in photos]
+    assert all(photos[n].keypoints[[1, 2, 5], 2].all() for n in range(3))
+    cfg = replace(FAST, global_iters=10, pose_iters=20, refine_iters=10)
+    kept = fit_album(model, dict(true.shape), true.canonical_pose, photos, replace(cfg, close_up_shoulders=True)).photos
+    left = fit_album(model, dict(true.shape), true.canonical_pose, photos, replace(cfg, close_up_shoulders=False)).photos
+    assert [f.facing.get("close_up", False) for f in left] == [True, True, False]
+    assert [f.keypoints_used for f in kept] == seen
+    assert [f.keypoints_used for f in left] == [seen[0] - 3, seen[1] - 3, seen[2]]
+
+
 def test_the_camera_priors_price_a_rolled_camera_and_a_height_off_the_typical_but_not_a_close_ups():
     """A level camera at the prior's height costs nothing; a rolled one pays for its roll about
     its own axis, whatever way it faces; a camera held off the typical height pays, unless the
