@@ -354,7 +354,7 @@ bodyfit:                    # the album body fit (rule bodyfit -> bodyfit/<subje
   roll_weight: 0.0      # each camera's roll against the body's vertical, squared sine: phones are held level and the person stands, while keypoints leave the sideways lean free where the spine bends (0 = off)
   camera_height_m: 1.35 # the camera-height prior's centre: a hand-held camera's height above the ground (m)
   camera_height_sd: 0.2 # its spread (m)
-  camera_height_weight: 2.0e-4  # weight of each camera's squared z-score of height above the body's ground, in photos showing neither ankle and no face close-up: there it sets the pitch the keypoints hardly see (0 = off)
+  camera_height_weight: 0.0  # weight of each camera's squared z-score of height above the body's ground, in photos showing neither ankle and no face close-up: there it sets the pitch the keypoints hardly see (0 = off)
   close_up_shoulders: false  # fit a face close-up to the detector's neck and shoulders too (false: they only place its start; its face keypoints, face box and mask fit it, since the detector draws a cut-off body's shoulders 8-15 cm in)
   face_box_weight: 1.0  # face close-ups (no keypoint below the shoulders): the face's projected width held to the detected face box's, squared log ratio (0 = off)
   world_weight: 0.0     # the detector's 3D bone directions (BlazePose world keypoints) beside the keypoint term; 0.01, about the ratio of their noises, was neutral on synth5 (0 = 2D only)

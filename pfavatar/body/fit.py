@@ -28,7 +28,7 @@ to look as narrow), and the photo is judged by its mask rather than by its keypo
 Cameras use the photo's focal length when known (EXIF), else `fov_deg`. Keypoints hardly see a
 camera's pitch in a photo cut off at the knees or the waist (the body leaning toward the camera
 projects alike), nor its roll where the spine can bend sideways, so priors of a hand-held camera
-hold it at a typical height above the body's ground there and, optionally, level. Absolute size is not
+may hold it at a typical height above the body's ground there, and level. Absolute size is not
 observable (a taller body farther away projects the same), so the shape starts from, and is
 pulled towards, a typical adult of the subject's class word (`BodyModel.typical_shape`) over
 any shape the user configured; a given `height_m` holds its stature (`unknown_stature: typical`
@@ -108,7 +108,7 @@ class FitConfig:
     roll_weight: NonNegative = 0.0  # weight of the squared sine of each camera's roll against the body's vertical: phones are held level and the person stands, so the body's sideways lean in a photo is mostly a wrong roll, which keypoints leave free where the spine can bend (0 = off)
     camera_height_m: Annotated[float, Ge(0)] = 1.35  # typical height of a hand-held camera above the ground (m), the centre of the camera-height prior
     camera_height_sd: Positive = 0.2  # spread of that prior (m)
-    camera_height_weight: NonNegative = 2e-4  # weight of the squared z-score of each camera's height above the body's ground, in photos that show neither ankle and are no face close-up (taken at the face, whatever the stature): there it sets the camera's pitch, which the keypoints hardly see (0 = off)
+    camera_height_weight: NonNegative = 0.0  # weight of the squared z-score of each camera's height above the body's ground, in photos that show neither ankle and are no face close-up (taken at the face, whatever the stature): there it sets the camera's pitch, which the keypoints hardly see (0 = off)
     close_up_shoulders: bool = False  # fit a face close-up to the detector's neck and shoulders (false: they only place its start, its face keypoints, face box and mask fit it: the detector draws a cut-off body's shoulders 8-15 cm in, which turns the fitted torso against the head)
     face_box_weight: NonNegative = 1.0  # in a face close-up (no keypoint below the shoulders: the detector extrapolates the neck and shoulders of a body cut off there), the face's projected width is held to the detected face box's: squared log of their ratio (0 = off)
     world_weight: NonNegative = 0.0  # weight of the detector's 3D bone directions (BlazePose world keypoints, photos showing both hips) beside the keypoint term, to decide what 2D leaves open, a limb's depth or the body's turn; 0.01, about the ratio of their noises (2D residuals ~2 % of the person's size, 3D directions ~15 degrees off), was neutral on synth5 (0 = 2D only)
