@@ -162,6 +162,7 @@ pose:
   masked_input: false       # detect on the person-masked photo (helps in heavy clutter)
   min_keypoints: 4          # photos with fewer visible body joints are rejected
   face_confidence: 0.6      # a BlazeFace face this sure, over the head keypoints, marks the photo as showing the face: the body fit's facing cue (1 = no face detection)
+  face_mesh: true           # record which way that face points (Face Mesh on a crop of twice its box): the body fit turns the head to it (bodyfit.face_direction_weight)
   flip_test: false          # also detect on the mirrored photo and average the two detections, matched side to side (median keypoint error 11-13 % lower on synthetic albums; synth5's height track: held-out photos 13.09 against 13.10 dB, GT views 23.68 dB both, rotation error 15.1 against 14.3 degrees)
   flip_max_disagreement: 0.1  # ... unless they disagree by more than this fraction of the person's size: then the plain detection alone
 
@@ -331,7 +332,9 @@ bodyfit:                    # the album body fit (rule bodyfit -> bodyfit/<subje
   mirror_hypotheses: true  # also try each photo's keypoints with left and right swapped (detectors often swap them on back views)
   hypothesis_margin: 0.5   # hypotheses whose keypoint loss is within this fraction of the best are decided by the album's colours on the shared body
   colour_min_turn_deg: 90.0  # ... if they turn the body at least this far from the keypoints' best: a depth flip (front for back, left for right), which keypoints cannot see; a checked or striped outfit paints nearly as well a quarter turn off (0 = every close hypothesis)
-  face_away_deg: 160.0  # a photo that shows the face (pose.face_confidence) is never fitted with the body facing farther than this from its camera (180 = no such rule)
+  face_direction_weight: 0.03  # the posed head turned to the direction the detected face points (pose.face_mesh): a robust chord between them beside the keypoint term (0 = off)
+  face_direction_scale: 0.5  # Geman-McClure scale of that chord (0.5 = 29 degrees)
+  face_away_deg: 160.0  # a photo that shows the face (pose.face_confidence) is never fitted with the head facing farther than this from its camera (180 = no such rule)
   max_colour_disagreement: 2.0  # photos whose colours disagree with the other photos' by more than this x the album's median are dropped
   global_iters: 60      # Adam iterations on the camera only
   pose_iters: 150       # then on camera + body pose (keypoints)

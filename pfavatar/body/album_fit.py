@@ -24,6 +24,7 @@ class PhotoInput:
     focal_px: float | None = None  # focal length in pixels at (width, height), e.g. from EXIF
     face_seen: bool = False  # a face detector found the person's face (pose stage): the body does not face away
     face_box: tuple[float, float, float, float] | None = None  # that face's box (x0, y0, x1, y1 px)
+    face_direction: np.ndarray | None = None  # (3,) which way that face points, in the frame of the ray through the box's centre (pose stage's face.direction)
     world: np.ndarray | None = None  # (18, 3) the detector's 3D keypoints in the camera's axes (x right, y down, z away), any scale
 
 

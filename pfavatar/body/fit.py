@@ -17,9 +17,10 @@ Stages, all batched over the album's photos in one Adam loop each:
 Poses are anatomical: elbows and knees are hinges and every joint pays for leaving its range
 (`pfavatar.body.fit_rig`), which removes most of the depth flips one photo allows.
 
-The image terms (keypoints, a silhouette chamfer, optionally the detector's 3D bone directions)
-are in `pfavatar.body.fit_terms`, the choice between facing hypotheses by the album's colours in
-`pfavatar.body.fit_facing`. In a face close-up the detector extrapolates the neck, shoulders and
+The image terms (keypoints, a silhouette chamfer, the direction a detected face points, which
+turns the head where the face keypoints cannot: BlazePose draws a frontal face on a profile,
+optionally the detector's 3D bone directions) are in `pfavatar.body.fit_terms`, the choice
+between facing hypotheses by the album's colours in `pfavatar.body.fit_facing`. In a face close-up the detector extrapolates the neck, shoulders and
 ears of a body cut off below the shoulders and the keypoints shrink the head, so there the
 refinement holds the face's projected width to the detected face box's, the guessed neck and
 shoulders are left out (`close_up_shoulders`: fitted to them, the torso turns away from the face
@@ -53,14 +54,16 @@ from pfavatar.body import kinematics as kin
 from pfavatar.body.album_fit import AlbumFit, PhotoFit, PhotoInput
 from pfavatar.body.camera import Camera, look_at, orbit_eye
 from pfavatar.body.facing import mirrored
-from pfavatar.body.fit_facing import choose_facing, colour_disagreement, facing_angles, rule_out_facing_away
+from pfavatar.body.fit_facing import choose_facing, colour_disagreement, head_facing_angles, rule_out_facing_away
 from pfavatar.body.fit_rig import FitRig
-from pfavatar.body.fit_terms import (Silhouettes, iou, keypoint_loss, mask_size, photo_camera, project, silhouette,
+from pfavatar.body.fit_terms import (Silhouettes, direction_loss, iou, keypoint_loss, mask_size, photo_camera, project,
+                                     ray_frame_to_camera, silhouette,
                                      world_direction_loss)
 from pfavatar.body.girth import GirthView, fit_girth
 from pfavatar.body.model import Body, BodyModel, CanonicalPose
 from pfavatar.body.stature import hold_stature, stature_record
 from pfavatar.config import Count, Fraction, NonNegative, NonNegativeInt, Positive
+from pfavatar.body.world import FRONT, UP
 from pfavatar.pose.openpose import HIPS
 
 log = logging.getLogger(__name__)
@@ -69,6 +72,11 @@ FACE_VERTICES = 200  # face vertices the face-box term projects (appended to the
 ANKLES = (10, 13)  # OpenPose-18
 BELOW_SHOULDERS = (3, 4, 6, 7, 8, 9, 10, 11, 12, 13)  # OpenPose-18 elbows, wrists, hips, knees, ankles
 NECK_SHOULDERS = (1, 2, 5)  # OpenPose-18 neck, right and left shoulder
+# The detected face's direction (the normal of its eye line and forehead-chin line) points this
+# far below the head joint's front: on the synthetic albums val_1-12 (not synth5), 9-10 degrees
+# in the median of close-up, upper-body and knees-up photos, its yaw unbiased.
+FACE_TILT_DEG = 9.0
+FACE_FRONT = np.cos(np.radians(FACE_TILT_DEG)) * FRONT - np.sin(np.radians(FACE_TILT_DEG)) * UP
 STATURE_SCALE = 0.005  # m: a stature this far from the given height costs as much as a photo's whole keypoint term
 
 
@@ -85,7 +93,7 @@ class FitConfig:
     mirror_hypotheses: bool = True  # also try each photo's keypoints with left and right swapped (detectors often swap them on back views)
     hypothesis_margin: NonNegative = 0.5  # hypotheses whose keypoint loss is within this fraction of the best are decided by the album's colours
     colour_min_turn_deg: Annotated[float, Interval(ge=0, le=180)] = 90.0  # ... if they turn the body at least this far from the keypoints' best (a depth flip, which keypoints cannot see)
-    face_away_deg: Annotated[float, Interval(ge=90, le=180)] = 160.0  # a photo that shows the face (pose stage) is not fitted with the body facing farther than this from its camera (180 = no such rule)
+    face_away_deg: Annotated[float, Interval(ge=90, le=180)] = 160.0  # a photo that shows the face (pose stage) is not fitted with the head facing farther than this from its camera (the head, which turns on the neck, not the pelvis; 180 = no such rule)
     max_colour_disagreement: Positive = 2.0  # photos whose colours disagree with the other photos' on the shared surface by more than this x the album's median are dropped
     global_iters: NonNegativeInt = 60  # Adam iterations on the camera only
     pose_iters: NonNegativeInt = 150  # then on camera + body pose (keypoints)
@@ -110,6 +118,8 @@ class FitConfig:
     camera_height_sd: Positive = 0.2  # spread of that prior (m)
     camera_height_weight: NonNegative = 0.0  # weight of the squared z-score of each camera's height above the body's ground, in photos that show neither ankle and are no face close-up (taken at the face, whatever the stature): there it sets the camera's pitch, which the keypoints hardly see (0 = off)
     close_up_shoulders: bool = False  # fit a face close-up to the detector's neck and shoulders (false: they only place its start, its face keypoints, face box and mask fit it: the detector draws a cut-off body's shoulders 8-15 cm in, which turns the fitted torso against the head)
+    face_direction_weight: NonNegative = 0.03  # the posed head turned to the direction the detected face points (pose stage's face.direction): a robust chord between them, beside the keypoint term (0 = off)
+    face_direction_scale: Positive = 0.5  # Geman-McClure scale of that chord (0.5 = 29 degrees)
     face_box_weight: NonNegative = 1.0  # in a face close-up (no keypoint below the shoulders: the detector extrapolates the neck and shoulders of a body cut off there), the face's projected width is held to the detected face box's: squared log of their ratio (0 = off)
     world_weight: NonNegative = 0.0  # weight of the detector's 3D bone directions (BlazePose world keypoints, photos showing both hips) beside the keypoint term, to decide what 2D leaves open, a limb's depth or the body's turn; 0.01, about the ratio of their noises (2D residuals ~2 % of the person's size, 3D directions ~15 degrees off), was neutral on synth5 (0 = 2D only)
     world_scale: Positive = 0.5  # Geman-McClure scale of a bone's direction error (chord between unit vectors; 0.5 = 29 degrees)
@@ -138,6 +148,7 @@ class _Batch:
     pose: torch.Tensor  # (B, FitRig.num_params), trained
     drot: torch.Tensor  # (B, 3), trained
     face_w: torch.Tensor | None = None  # (B,) a face close-up's detected face width (px), 0 elsewhere (the refinement's face-box term, and the camera-height prior skips close-ups)
+    face_dir: torch.Tensor | None = None  # (B, 3) which way the detected face points, camera axes (zero: none)
 
     def face_vertices(self) -> int:
         """How many of the rig's vertices, at the end of its subset, are the face-box term's."""
@@ -153,7 +164,8 @@ class _Batch:
         """The chosen rows, their cameras and poses as found so far."""
         return _Batch(self.kp[rows], self.world[rows], self.conf[rows], self.wh[rows], self.f[rows], self.size2d[rows],
                       self.rotation()[rows].detach(), self.trans[rows].detach().clone().requires_grad_(True),
-                      self.pose[rows].detach().clone().requires_grad_(True), _zeros(len(rows), 3))
+                      self.pose[rows].detach().clone().requires_grad_(True), _zeros(len(rows), 3),
+                      None if self.face_w is None else self.face_w[rows], None if self.face_dir is None else self.face_dir[rows])
 
     def settle(self) -> None:
         """Fold the rotation step into R0 (the next loop starts from the camera found so far)."""
@@ -189,18 +201,18 @@ def fit_album(model: BodyModel, shape: dict[str, float], canonical: CanonicalPos
         N, H = len(sel), cfg.yaw_starts * (2 if cfg.mirror_hypotheses else 1)
         hyp = _hypotheses(rig, sel, cfg)
         hyp.face_w = face_w.repeat_interleave(H)
+        hyp.face_dir = _face_directions(sel, hyp.f.view(N, H)[:, 0]).repeat_interleave(H, 0)
         if not cfg.close_up_shoulders:  # after the start, which they place at the right distance
             hyp.conf[:, list(NECK_SHOULDERS)] *= (hyp.face_w == 0)[:, None]
         losses = _fit_keypoints(rig, hyp, cfg).view(N, H)
         with torch.no_grad():
             R = hyp.rotation()
-            angles = facing_angles(R, hyp.trans, rig.canonical(None)[2].mean(0)).view(N, H)
+            angles = head_facing_angles(rig, hyp.pose, R, hyp.trans).view(N, H)
             losses, ruled = rule_out_facing_away(losses, angles, sel, cfg.face_away_deg)
             best = choose_facing(rig, sel, losses, R.view(N, H, 3, 3), hyp.trans.view(N, H, 3),
                                  hyp.pose.view(N, H, -1), hyp.f.view(N, H)[:, 0], cfg.yaw_starts, cfg.hypothesis_margin,
                                  cfg.max_colour_disagreement, cfg.mask_resolution, cfg.colour_min_turn_deg)
         batch = hyp.select(torch.arange(N) * H + best)
-        batch.face_w = face_w
         sils = Silhouettes([p.mask for p in sel], [(p.width, p.height) for p in sel], cfg.mask_resolution, cfg.contour_points, rng)
         body, rig = _refine(model, body, rig, names, batch, sils, held, cfg)
         fits = _report(rig, sel, batch, best, ruled, cfg)
@@ -292,11 +304,15 @@ def _camera_terms(b: _Batch, R: torch.Tensor, cfg: FitConfig) -> torch.Tensor:
     return cost
 
 
-def _image_terms(j: torch.Tensor, b: _Batch, R: torch.Tensor, cfg: FitConfig) -> torch.Tensor:
+def _image_terms(rig: FitRig, j: torch.Tensor, b: _Batch, R: torch.Tensor, cfg: FitConfig) -> torch.Tensor:
     """(B,) the keypoint term of joints `j` (B, J, 3) seen through rotations `R`, the camera
-    priors, and the detector's 3D bone directions against theirs in the camera frame (rotation
-    only: a direction does not move with the camera)."""
+    priors, the posed head's facing against the detected face's, and the detector's 3D bone
+    directions against theirs in the camera frame (rotation only: a direction does not move
+    with the camera)."""
     per = keypoint_loss(project(j, R, b.trans, b.f, b.wh), b.kp, b.conf, b.size2d, cfg.robust_scale) + _camera_terms(b, R, cfg)
+    if cfg.face_direction_weight and b.face_dir is not None:
+        front = R @ rig.joint_rotation(b.pose, "head") @ torch.as_tensor(FACE_FRONT, dtype=R.dtype)
+        per = per + cfg.face_direction_weight * direction_loss(front, b.face_dir, cfg.face_direction_scale)
     if cfg.world_weight:
         per = per + cfg.world_weight * world_direction_loss(j @ R.transpose(1, 2), b.world, b.conf, cfg.world_scale)
     return per
@@ -306,7 +322,7 @@ def _fit_keypoints(rig: FitRig, b: _Batch, cfg: FitConfig) -> torch.Tensor:
     """Stages 1-2: the camera, then camera and pose, on the keypoints; returns each row's loss."""
     def loss(with_pose: bool) -> torch.Tensor:
         j, _ = rig.posed(b.pose, with_vertices=False)
-        per = _image_terms(j, b, b.rotation(), cfg)
+        per = _image_terms(rig, j, b, b.rotation(), cfg)
         return per + _pose_terms(rig, b.pose, cfg) if with_pose else per
 
     for params, iters, with_pose in (([b.drot, b.trans], cfg.global_iters, False), ([b.drot, b.trans, b.pose], cfg.pose_iters, True)):
@@ -358,7 +374,7 @@ def _refine_loss(rig: FitRig, b: _Batch, sils: Silhouettes, delta: torch.Tensor 
     """The photos' keypoint, pose and silhouette terms for a shape `delta` of the linearised body."""
     j, v = rig.posed(b.pose, delta)
     R = b.rotation()
-    per = _image_terms(j, b, R, cfg) + _pose_terms(rig, b.pose, cfg)
+    per = _image_terms(rig, j, b, R, cfg) + _pose_terms(rig, b.pose, cfg)
     vpix = project(v, R, b.trans, b.f, b.wh)
     n_sil = vpix.shape[1] - b.face_vertices()
     sil = torch.stack([sils.loss(n, vpix[n, :n_sil], float(b.size2d[n]), cfg.silhouette_scale) for n in range(len(b.f))])
@@ -368,6 +384,17 @@ def _refine_loss(rig: FitRig, b: _Batch, sils: Silhouettes, delta: torch.Tensor 
         ratio = (x.amax(1) - x.amin(1)).clamp(min=1.0) / b.face_w.clamp(min=1.0)
         total = total + cfg.face_box_weight * (torch.log(ratio).square() * (b.face_w > 0)).sum()
     return total
+
+
+def _face_directions(photos: list[PhotoInput], f: torch.Tensor) -> torch.Tensor:
+    """(N, 3) which way each photo's detected face points, in camera axes (focal lengths `f`
+    (N,) px); zero where the pose stage found no face direction."""
+    out = np.zeros((len(photos), 3))
+    for n, p in enumerate(photos):
+        if p.face_direction is not None and p.face_box is not None:
+            x0, y0, x1, y1 = p.face_box
+            out[n] = ray_frame_to_camera(p.face_direction, ((x0 + x1) / 2, (y0 + y1) / 2), float(f[n]), (p.width, p.height))
+    return torch.tensor(out, dtype=torch.float64)
 
 
 def _close_up_face_widths(photos: list[PhotoInput], cfg: FitConfig) -> torch.Tensor:

@@ -4,7 +4,7 @@ the others' (`pfavatar.body.facing` holds the colour consensus itself).
 
 A front view with left and right swapped and a back view project to the same keypoints, and a
 plain outfit looks alike from both sides, so neither keypoints nor colours can tell them apart.
-A detected face can: a photo that shows the face is never fitted with the body turned away."""
+A detected face can: a photo that shows the face is never fitted with the head turned away."""
 
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ import torch
 
 from pfavatar.body.camera import Camera
 from pfavatar.body.facing import SurfaceColours, consensus_choice, surface_colours
-from pfavatar.body.fit_rig import FitRig
+from pfavatar.body.fit_rig import FIT_JOINTS, FitRig
 from pfavatar.body.fit_terms import mask_size, photo_camera
 from pfavatar.body.model import Body, Pose
 from pfavatar.body.world import FRONT
@@ -47,16 +47,27 @@ def coloured(photos: list[ColouredPhoto]) -> bool:
     return len(photos) >= 3 and all(p.image is not None and p.mask is not None for p in photos)
 
 
-def facing_angles(R: torch.Tensor, t: torch.Tensor, centre: torch.Tensor) -> torch.Tensor:
-    """Degrees (B,) between the canonical body's front (the pelvis is not posed: its rotation is
-    the camera's) and the direction from `centre` (3,) to each camera (world-to-camera R (B, 3, 3), t (B, 3))."""
+def facing_angles(front: torch.Tensor, origin: torch.Tensor, R: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
+    """Degrees (B,) between a body part's front (B, 3), world axes, and the direction from its
+    position `origin` (B, 3) or (3,) to each camera (world-to-camera R (B, 3, 3), t (B, 3))."""
     eye = -(R.transpose(1, 2) @ t[..., None])[..., 0]
-    to_camera = torch.nn.functional.normalize(eye - centre.to(eye), dim=-1)
-    return torch.rad2deg(torch.acos((to_camera @ torch.as_tensor(FRONT, dtype=eye.dtype)).clamp(-1, 1)))
+    to_camera = torch.nn.functional.normalize(eye - origin.to(eye), dim=-1)
+    return torch.rad2deg(torch.acos((to_camera * torch.nn.functional.normalize(front.to(eye), dim=-1)).sum(-1).clamp(-1, 1)))
+
+
+def head_facing_angles(rig: FitRig, pose: torch.Tensor, R: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
+    """Degrees (B,) between each posed head's front and the direction to its camera: a detected
+    face is the head's, which turns on the torso (pose parameters (B, P); the pelvis is not
+    posed, its rotation is the camera's)."""
+    slot = int(rig.fit_slots[FIT_JOINTS.index("head")])
+    G = rig.joint_transforms(pose)[:, slot]
+    head = rig.canonical(None)[1][slot]
+    origin = (G[:, :3, :3] @ head.to(G)[:, None])[..., 0] + G[:, :3, 3]
+    return facing_angles(G[:, :3, :3] @ torch.as_tensor(FRONT, dtype=G.dtype), origin, R, t)
 
 
 def rule_out_facing_away(losses: torch.Tensor, angles: torch.Tensor, photos: list, max_deg: float) -> tuple[torch.Tensor, torch.Tensor]:
-    """Losses (N, H) with the hypotheses of `photos` that show a face (`face_seen`), whose body
+    """Losses (N, H) with the hypotheses of `photos` that show a face (`face_seen`), whose head
     faces more than `max_deg` from the camera (angles (N, H)), set to infinity (never all of a
     photo's), and how many each photo lost (N,)."""
     away = torch.tensor([bool(p.face_seen) for p in photos], dtype=torch.bool)[:, None] & (angles > max_deg)

@@ -155,6 +155,10 @@ class FitRig:
         rot = torch.zeros(B, len(self.sub), 3, dtype=params.dtype).index_copy(1, self.fit_slots, params.view(B, -1, 3))
         return kin.forward_kinematics(rot, torch.zeros(B, 3, dtype=params.dtype), heads, self.parents)
 
+    def joint_rotation(self, params: torch.Tensor, name: str) -> torch.Tensor:
+        """(B, 3, 3) the canonical -> posed rotation of fitted joint `name` (world axes)."""
+        return self.joint_transforms(params)[:, int(self.fit_slots[FIT_JOINTS.index(name)]), :3, :3]
+
     def spine_twist(self, params: torch.Tensor) -> torch.Tensor:
         """(B,) the chest's turn against the pelvis about the vertical (radians; to first order, the
         spine joints' vertical rotation-vector components summed)."""

@@ -50,6 +50,23 @@ def world_direction_loss(cam_pts: torch.Tensor, world: torch.Tensor, conf: torch
     return (w * gm(r2, scale)).sum(1) / w.sum(1).clamp(min=1e-6)
 
 
+def ray_frame_to_camera(direction: np.ndarray, pixel: tuple[float, float], f: float, wh: tuple[float, float]) -> np.ndarray:
+    """A direction (3,) given in the frame of the ray through `pixel` (z along the ray: what a
+    detector reads off an image crop there) in camera axes: the smallest rotation taking the
+    optical axis to that ray applied to it."""
+    ray = np.array([pixel[0] - wh[0] / 2, pixel[1] - wh[1] / 2, f], dtype=np.float64)
+    ray /= np.linalg.norm(ray)
+    v, c = np.cross([0.0, 0.0, 1.0], ray), ray[2]
+    V = np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+    return (np.eye(3) + V + V @ V / (1.0 + c)) @ np.asarray(direction, dtype=np.float64)
+
+
+def direction_loss(fit: torch.Tensor, target: torch.Tensor, scale: float) -> torch.Tensor:
+    """(B,) robust chord between unit directions (B, 3); 0 for a row without a target (all zero)."""
+    r2 = (torch.nn.functional.normalize(fit, dim=-1) - target).square().sum(-1)
+    return gm(r2, scale) * (target.abs().sum(-1) > 0)
+
+
 def silhouette(body: Body, pose: Pose, camera: Camera) -> np.ndarray:
     """(H, W) bool silhouette of the posed body mesh seen by `camera`."""
     with torch.no_grad():

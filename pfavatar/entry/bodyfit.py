@@ -66,6 +66,7 @@ def read_photos(samples: dict, data_root: Path) -> list[PhotoInput]:
             world = world_keypoints(record)
             face = record.get("face")
             box = None if not face else tuple(float(v) for v in np.asarray(face["box"], dtype=np.float64).reshape(4))
+            direction = None if not face or face.get("direction") is None else np.asarray(face["direction"], dtype=np.float64).reshape(3)
         except (OSError, ValueError, KeyError, TypeError) as exc:
             raise InputError(f"{kp_path}: not an OpenPose-18 keypoint file ({exc})") from None
         mask = cv2.imread(str(data_root / s["mask"]), cv2.IMREAD_GRAYSCALE)
@@ -74,7 +75,7 @@ def read_photos(samples: dict, data_root: Path) -> list[PhotoInput]:
         w, h = int(s["width"]), int(s["height"])
         image = read_image(data_root / s["image"], "rgb")
         photos.append(PhotoInput(s["id"], kp, w, h, mask.astype(np.float32) / 255.0, image, focal_px(focals.get(s["id"]), w, h),
-                                 face_seen=bool(face), face_box=box, world=world))
+                                 face_seen=bool(face), face_box=box, face_direction=direction, world=world))
     return photos
 
 

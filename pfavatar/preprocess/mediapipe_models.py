@@ -1,5 +1,5 @@
 """MediaPipe solutions with their bundled models (0.10.21 ships pose-full, hands, face
-detection and selfie segmentation in the wheel; the 'heavy' pose model is downloaded at run
+detection, face mesh and selfie segmentation in the wheel; the 'heavy' pose model is downloaded at run
 time, so it is not offered). Created lazily and reused across photos."""
 
 from __future__ import annotations
@@ -44,3 +44,10 @@ def hands_model(min_detection_confidence: float):
     return mp.solutions.hands.Hands(
         static_image_mode=True, max_num_hands=2, model_complexity=1, min_detection_confidence=min_detection_confidence
     )
+
+
+@functools.lru_cache(maxsize=None)
+def face_mesh_model():
+    import mediapipe as mp
+
+    return mp.solutions.face_mesh.FaceMesh(static_image_mode=True, max_num_faces=1, min_detection_confidence=0.5)

@@ -17,7 +17,9 @@ different bodies is neither.
 The record also says whether the photo shows the person's face: a BlazeFace detection over
 the head keypoints. BlazePose reports the nose and eyes as visible on back views too (it
 infers them), so its keypoints cannot tell a back view from a front view with left and right
-swapped; a face detector only fires on a face. The body fit uses it to rule out facing away.
+swapped; a face detector only fires on a face. The body fit uses it to rule out facing away,
+and the direction the face points (`face.direction`, `pfavatar.preprocess.face_direction`) to
+turn the head.
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ from annotated_types import Interval
 from pfavatar.config import Fraction, NonNegative
 from pfavatar.pose.openpose import HAND_NUM_KEYPOINTS, NUM_KEYPOINTS, draw_skeleton
 from pfavatar.preprocess import mediapipe_models as mpm
+from pfavatar.preprocess.face_direction import face_direction
 from pfavatar.preprocess.segment import Rejected
 
 # OpenPose-18 index -> BlazePose-33 index (neck, 1, is the shoulders' midpoint).
@@ -55,6 +58,7 @@ class PoseConfig:
     masked_input: bool = False  # detect on the person-masked photo (helps in heavy clutter)
     min_keypoints: Annotated[int, Interval(ge=0, le=18)] = 4  # photos with fewer visible body joints are rejected
     face_confidence: Fraction = 0.6  # a BlazeFace face this sure, over the head keypoints, marks the photo as showing the face (1 = never)
+    face_mesh: bool = True  # record which way that face points (Face Mesh on a crop around its box): the body fit turns the head to it
     flip_test: bool = False  # also detect on the mirrored photo and average the two detections (test-time augmentation)
     flip_max_disagreement: Fraction = 0.1  # ... unless they disagree by more than this fraction of the person's size (mean over landmarks): then the plain detection alone
 
@@ -160,7 +164,8 @@ def detect_hands(rgb: np.ndarray, blazepose: np.ndarray, cfg: PoseConfig) -> dic
 
 def detect_face(rgb: np.ndarray, body: np.ndarray, cfg: PoseConfig) -> dict | None:
     """The most confident face (BlazeFace, full range) whose box, grown by half, holds a head
-    keypoint of `body` (18, 3): {"score", "box": [x0, y0, x1, y1] px}; None when no face shows."""
+    keypoint of `body` (18, 3): {"score", "box": [x0, y0, x1, y1] px, "direction": its facing in
+    the frame of the ray through the box (or None), with `face_mesh`}; None when no face shows."""
     if cfg.face_confidence >= 1.0:
         return None
     h, w = rgb.shape[:2]
@@ -174,6 +179,8 @@ def detect_face(rgb: np.ndarray, body: np.ndarray, cfg: PoseConfig) -> dict | No
         score = float(d.score[0])
         if near.any() and (best is None or score > best["score"]):
             best = {"score": round(score, 3), "box": [round(v, 1) for v in (x0, y0, x0 + bw, y0 + bh)]}
+    if best is not None and cfg.face_mesh:
+        best["direction"] = face_direction(rgb, best["box"])
     return best
 
 

@@ -106,10 +106,31 @@ def test_a_seen_face_rules_out_the_back_view_its_keypoints_also_fit(album):
 def test_facing_angle_of_a_camera_in_front_and_behind():
     from pfavatar.body.camera import look_at, orbit_eye
     from pfavatar.body.fit_facing import facing_angles
+    from pfavatar.body.world import FRONT
 
     w2c = np.stack([look_at(orbit_eye(az, 0.0, 3.0, np.zeros(3)), np.zeros(3)) for az in (0.0, 90.0, 180.0)])
-    angles = facing_angles(torch.tensor(w2c[:, :3, :3]), torch.tensor(w2c[:, :3, 3]), torch.zeros(3))
+    front = torch.tensor(FRONT, dtype=torch.float64).expand(3, 3)
+    angles = facing_angles(front, torch.zeros(3), torch.tensor(w2c[:, :3, :3]), torch.tensor(w2c[:, :3, 3]))
     assert np.allclose(angles.numpy(), [0, 90, 180], atol=1e-4), angles
+
+
+def test_the_face_rule_judges_the_head_not_the_pelvis(album):
+    """A seen face is the head's: a body facing its camera with the head turned 100 degrees on the
+    neck shows no face, while a body turned 100 degrees with the head turned back can."""
+    from pfavatar.body.camera import look_at, orbit_eye
+    from pfavatar.body.fit_facing import head_facing_angles
+    from pfavatar.body.fit_rig import FIT_JOINTS, FitRig
+
+    model, true, _, _ = album
+    rig = FitRig(None, true, [], 0.05, np.arange(10))
+    centre = true.joints[true.joint_index("head")].double().numpy()
+    w2c = torch.tensor(np.stack([look_at(orbit_eye(az, 0.0, 3.0, centre), centre) for az in (0.0, 100.0)]))
+    pose = torch.zeros(2, FitRig.num_params, dtype=torch.float64)
+    head = FIT_JOINTS.index("head")
+    pose[0, 3 * head + 1] = np.radians(100.0)  # the head turned on the neck, the body facing camera 0
+    pose[1, 3 * head + 1] = np.radians(100.0)  # ... towards camera 1, whose body is turned 100 degrees from it
+    angles = head_facing_angles(rig, pose, w2c[:, :3, :3], w2c[:, :3, 3]).numpy()
+    assert abs(angles[0] - 100.0) < 3.0 and angles[1] < 5.0, angles
 
 
 def test_colours_are_asked_only_about_a_turned_body(monkeypatch):
@@ -139,3 +160,29 @@ def test_colours_are_asked_only_about_a_turned_body(monkeypatch):
     assert fit_facing.choose_facing(*args, min_turn_deg=90.0).tolist() == [2, 2, 2]
     assert fit_facing.choose_facing(*args, min_turn_deg=0.0).tolist() == [1, 1, 1]
     assert asked == [[2, 2, 2], [3, 3, 3]]
+
+
+def test_the_fitted_head_turns_to_the_detected_face_direction(album):
+    """The keypoints of a frontal head, and a face mesh that saw it turned 60 degrees (BlazePose
+    draws a frontal face on a profile): the fitted head follows the face's direction."""
+    from pfavatar.body.fit import FACE_FRONT
+    from pfavatar.body.fit_terms import ray_frame_to_camera
+
+    model, true, photos, truth = album
+    kp = photos[0].keypoints
+    head = kp[[0, 14, 15, 16, 17], :2]
+    box = (*(head.min(0) - 3), *(head.max(0) + 3))
+    turned = np.array([np.sin(np.radians(60.0)), 0.0, -np.cos(np.radians(60.0))])
+    face = replace(photos[0], image=None, face_seen=True, face_box=box, face_direction=turned)
+    others = [replace(p, image=None) for p in photos[1:]]
+
+    def head_error(cfg: FitConfig) -> float:
+        fit = fit_album(model, dict(true.shape), true.canonical_pose, [face] + others, cfg).photos[0]
+        cam = fit.camera
+        G = true.transforms(fit.pose)[true.joint_index("head")].double().numpy()
+        front = cam.w2c.double().numpy()[:3, :3] @ G[:3, :3] @ FACE_FRONT
+        target = ray_frame_to_camera(turned, ((box[0] + box[2]) / 2, (box[1] + box[3]) / 2), float(cam.K[0, 0]), (W, H))
+        return float(np.degrees(np.arccos(np.clip(front @ target, -1, 1))))
+
+    assert head_error(replace(FAST, face_direction_weight=0.0)) > 35
+    assert head_error(FAST) < 15
