@@ -409,11 +409,14 @@ def _close_up_face_widths(photos: list[PhotoInput], cfg: FitConfig) -> torch.Ten
 
 def _report(rig: FitRig, photos: list[PhotoInput], b: _Batch, best: torch.Tensor, ruled: torch.Tensor, cfg: FitConfig) -> list[PhotoFit]:
     """Each photo's fitted pose, camera, keypoint error and facing hypothesis (and how many
-    hypotheses its detected face ruled out)."""
+    hypotheses its detected face ruled out, and how far the fitted head turned from the
+    direction that face points)."""
     with torch.no_grad():
         j, _ = rig.posed(b.pose, with_vertices=False)
         err_px = (b.pixels(j) - b.kp[..., :2]).norm(dim=-1)
         R = b.rotation()
+        head = R @ rig.joint_rotation(b.pose, "head") @ torch.as_tensor(FACE_FRONT, dtype=R.dtype)
+        face_off = torch.rad2deg(torch.acos((head * b.face_dir).sum(-1).clamp(-1, 1))) if b.face_dir is not None else None
     fits = []
     for n, p in enumerate(photos):
         w = b.conf[n]
@@ -421,7 +424,9 @@ def _report(rig: FitRig, photos: list[PhotoInput], b: _Batch, best: torch.Tensor
         cam = photo_camera(R[n], b.trans[n].detach(), float(b.f[n]), p.width, p.height)
         fits.append(PhotoFit(p.id, rig.to_pose(b.pose[n].detach().numpy()), cam, e_px / float(b.size2d[n]), e_px, int((w > 0).sum()),
                              facing={"hypothesis": int(best[n]) % cfg.yaw_starts, "mirrored": bool(best[n] >= cfg.yaw_starts),
-                                     "face_seen": p.face_seen, **({"ruled_out": int(ruled[n])} if ruled[n] else {})}))
+                                     "face_seen": p.face_seen, **({"ruled_out": int(ruled[n])} if ruled[n] else {}),
+                                     **({"face_direction_off_deg": round(float(face_off[n]), 1)}
+                                        if face_off is not None and bool(b.face_dir[n].abs().sum() > 0) else {})}))
     return fits
 
 

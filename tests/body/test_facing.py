@@ -178,11 +178,14 @@ def test_the_fitted_head_turns_to_the_detected_face_direction(album):
 
     def head_error(cfg: FitConfig) -> float:
         fit = fit_album(model, dict(true.shape), true.canonical_pose, [face] + others, cfg).photos[0]
+        reported = fit.facing["face_direction_off_deg"]
         cam = fit.camera
         G = true.transforms(fit.pose)[true.joint_index("head")].double().numpy()
         front = cam.w2c.double().numpy()[:3, :3] @ G[:3, :3] @ FACE_FRONT
         target = ray_frame_to_camera(turned, ((box[0] + box[2]) / 2, (box[1] + box[3]) / 2), float(cam.K[0, 0]), (W, H))
-        return float(np.degrees(np.arccos(np.clip(front @ target, -1, 1))))
+        error = float(np.degrees(np.arccos(np.clip(front @ target, -1, 1))))
+        assert abs(reported - error) < 1.0, (reported, error)  # fit.json says how far the head turned from the face
+        return error
 
     assert head_error(replace(FAST, face_direction_weight=0.0)) > 35
     assert head_error(FAST) < 15
