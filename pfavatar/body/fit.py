@@ -20,8 +20,9 @@ Poses are anatomical: elbows and knees are hinges and every joint pays for leavi
 The image terms (keypoints, a silhouette chamfer, the direction a detected face points, which
 turns the head where the face keypoints cannot: BlazePose draws a frontal face on a profile,
 optionally the detector's 3D bone directions) are in `pfavatar.body.fit_terms`, the choice
-between facing hypotheses by the album's colours in `pfavatar.body.fit_facing`. In a face close-up the detector extrapolates the neck, shoulders and
-ears of a body cut off below the shoulders and the keypoints shrink the head, so there the
+between facing hypotheses by the album's colours in `pfavatar.body.fit_facing`. In a face
+close-up the detector extrapolates the neck, shoulders and ears of a body cut off below the
+shoulders and the keypoints shrink the head, so there the
 refinement holds the face's projected width to the detected face box's, the guessed neck and
 shoulders are left out (`close_up_shoulders`: fitted to them, the torso turns away from the face
 to look as narrow), and the photo is judged by its mask rather than by its keypoint error.
@@ -62,8 +63,8 @@ from pfavatar.body.fit_terms import (Silhouettes, direction_loss, iou, keypoint_
 from pfavatar.body.girth import GirthView, fit_girth
 from pfavatar.body.model import Body, BodyModel, CanonicalPose
 from pfavatar.body.stature import hold_stature, stature_record
-from pfavatar.config import Count, Fraction, NonNegative, NonNegativeInt, Positive
 from pfavatar.body.world import FRONT, UP
+from pfavatar.config import Count, Fraction, NonNegative, NonNegativeInt, Positive
 from pfavatar.pose.openpose import HIPS
 
 log = logging.getLogger(__name__)
@@ -304,14 +305,14 @@ def _camera_terms(b: _Batch, R: torch.Tensor, cfg: FitConfig) -> torch.Tensor:
     return cost
 
 
-def _image_terms(rig: FitRig, j: torch.Tensor, b: _Batch, R: torch.Tensor, cfg: FitConfig) -> torch.Tensor:
-    """(B,) the keypoint term of joints `j` (B, J, 3) seen through rotations `R`, the camera
-    priors, the posed head's facing against the detected face's, and the detector's 3D bone
-    directions against theirs in the camera frame (rotation only: a direction does not move
-    with the camera)."""
+def _image_terms(rig: FitRig, j: torch.Tensor, G: torch.Tensor, b: _Batch, R: torch.Tensor, cfg: FitConfig) -> torch.Tensor:
+    """(B,) the keypoint term of joints `j` (B, J, 3), posed by transforms `G`, seen through
+    rotations `R`, the camera priors, the posed head's facing against the detected face's, and
+    the detector's 3D bone directions against theirs in the camera frame (rotation only: a
+    direction does not move with the camera)."""
     per = keypoint_loss(project(j, R, b.trans, b.f, b.wh), b.kp, b.conf, b.size2d, cfg.robust_scale) + _camera_terms(b, R, cfg)
     if cfg.face_direction_weight and b.face_dir is not None:
-        front = R @ rig.joint_rotation(b.pose, "head") @ torch.as_tensor(FACE_FRONT, dtype=R.dtype)
+        front = R @ rig.joint_rotation(G, "head") @ torch.as_tensor(FACE_FRONT, dtype=R.dtype)
         per = per + cfg.face_direction_weight * direction_loss(front, b.face_dir, cfg.face_direction_scale)
     if cfg.world_weight:
         per = per + cfg.world_weight * world_direction_loss(j @ R.transpose(1, 2), b.world, b.conf, cfg.world_scale)
@@ -321,8 +322,8 @@ def _image_terms(rig: FitRig, j: torch.Tensor, b: _Batch, R: torch.Tensor, cfg: 
 def _fit_keypoints(rig: FitRig, b: _Batch, cfg: FitConfig) -> torch.Tensor:
     """Stages 1-2: the camera, then camera and pose, on the keypoints; returns each row's loss."""
     def loss(with_pose: bool) -> torch.Tensor:
-        j, _ = rig.posed(b.pose, with_vertices=False)
-        per = _image_terms(rig, j, b, b.rotation(), cfg)
+        j, _, G = rig.posed(b.pose, with_vertices=False)
+        per = _image_terms(rig, j, G, b, b.rotation(), cfg)
         return per + _pose_terms(rig, b.pose, cfg) if with_pose else per
 
     for params, iters, with_pose in (([b.drot, b.trans], cfg.global_iters, False), ([b.drot, b.trans, b.pose], cfg.pose_iters, True)):
@@ -372,9 +373,9 @@ def _refine(model: BodyModel, body: Body, rig: FitRig, names: list[str], b: _Bat
 
 def _refine_loss(rig: FitRig, b: _Batch, sils: Silhouettes, delta: torch.Tensor | None, cfg: FitConfig) -> torch.Tensor:
     """The photos' keypoint, pose and silhouette terms for a shape `delta` of the linearised body."""
-    j, v = rig.posed(b.pose, delta)
+    j, v, G = rig.posed(b.pose, delta)
     R = b.rotation()
-    per = _image_terms(rig, j, b, R, cfg) + _pose_terms(rig, b.pose, cfg)
+    per = _image_terms(rig, j, G, b, R, cfg) + _pose_terms(rig, b.pose, cfg)
     vpix = project(v, R, b.trans, b.f, b.wh)
     n_sil = vpix.shape[1] - b.face_vertices()
     sil = torch.stack([sils.loss(n, vpix[n, :n_sil], float(b.size2d[n]), cfg.silhouette_scale) for n in range(len(b.f))])
@@ -412,10 +413,10 @@ def _report(rig: FitRig, photos: list[PhotoInput], b: _Batch, best: torch.Tensor
     hypotheses its detected face ruled out, and how far the fitted head turned from the
     direction that face points)."""
     with torch.no_grad():
-        j, _ = rig.posed(b.pose, with_vertices=False)
+        j, _, G = rig.posed(b.pose, with_vertices=False)
         err_px = (b.pixels(j) - b.kp[..., :2]).norm(dim=-1)
         R = b.rotation()
-        head = R @ rig.joint_rotation(b.pose, "head") @ torch.as_tensor(FACE_FRONT, dtype=R.dtype)
+        head = R @ rig.joint_rotation(G, "head") @ torch.as_tensor(FACE_FRONT, dtype=R.dtype)
         face_off = torch.rad2deg(torch.acos((head * b.face_dir).sum(-1).clamp(-1, 1))) if b.face_dir is not None else None
     fits = []
     for n, p in enumerate(photos):

@@ -155,9 +155,10 @@ class FitRig:
         rot = torch.zeros(B, len(self.sub), 3, dtype=params.dtype).index_copy(1, self.fit_slots, params.view(B, -1, 3))
         return kin.forward_kinematics(rot, torch.zeros(B, 3, dtype=params.dtype), heads, self.parents)
 
-    def joint_rotation(self, params: torch.Tensor, name: str) -> torch.Tensor:
-        """(B, 3, 3) the canonical -> posed rotation of fitted joint `name` (world axes)."""
-        return self.joint_transforms(params)[:, int(self.fit_slots[FIT_JOINTS.index(name)]), :3, :3]
+    def joint_rotation(self, transforms: torch.Tensor, name: str) -> torch.Tensor:
+        """(B, 3, 3) the canonical -> posed rotation of fitted joint `name` (world axes) in
+        `joint_transforms`' output (B, len(sub), 4, 4)."""
+        return transforms[:, int(self.fit_slots[FIT_JOINTS.index(name)]), :3, :3]
 
     def spine_twist(self, params: torch.Tensor) -> torch.Tensor:
         """(B,) the chest's turn against the pelvis about the vertical (radians; to first order, the
@@ -165,15 +166,16 @@ class FitRig:
         return params.view(params.shape[0], -1, 3)[:, self.spine_slots, 1].sum(1)
 
     def posed(self, params: torch.Tensor, delta: torch.Tensor | None = None, with_vertices: bool = True):
-        """Pose parameters (B, num_params) -> (keypoints (B, 18, 3), vertices (B, Nv, 3) or None)."""
+        """Pose parameters (B, num_params) -> (keypoints (B, 18, 3), vertices (B, Nv, 3) or None,
+        the kept joints' transforms (B, len(sub), 4, 4), for `joint_rotation`)."""
         verts, _, kp, _ = self.canonical(delta)
         G = self.joint_transforms(params, delta)
         T_kp = torch.einsum("kj,bjmn->bkmn", self.A_kp, G)
         kp_posed = (T_kp[..., :3, :3] @ kp[None, ..., None])[..., 0] + T_kp[..., :3, 3]
         if not with_vertices:
-            return kp_posed, None
+            return kp_posed, None, G
         T_v = torch.einsum("vj,bjmn->bvmn", self.A_v, G)
-        return kp_posed, (T_v[..., :3, :3] @ verts[None, ..., None])[..., 0] + T_v[..., :3, 3]
+        return kp_posed, (T_v[..., :3, :3] @ verts[None, ..., None])[..., 0] + T_v[..., :3, 3], G
 
     def params_of(self, pose: Pose) -> torch.Tensor:
         """A pose's fitted joints' rotations as pose parameters (num_params,); the other joints' are not representable."""

@@ -24,15 +24,13 @@ def angle_deg(a, b) -> float:
     return float(np.degrees(np.arccos(np.clip(a @ b, -1, 1))))
 
 
-def test_a_portrait_faces_the_lens_and_its_mirror_image_turns_the_other_way(astronaut):
+def test_a_portrait_faces_the_lens_and_a_blank_crop_has_no_direction(astronaut):
+    """A real photograph (turned faces are the synthetic test's: their truth is known)."""
     rec = estimate_pose(astronaut, PoseConfig())
     d = rec["face"]["direction"]
     assert d is not None and angle_deg(d, [0, 0, -1]) < 25, d  # she looks into the camera
-    w = astronaut.shape[1]
-    x0, y0, x1, y1 = rec["face"]["box"]
-    m = face_direction(np.ascontiguousarray(astronaut[:, ::-1]), [w - x1, y0, w - x0, y1])
-    assert abs(m[0] + d[0]) < 0.05 and abs(m[1] - d[1]) < 0.05, (d, m)
-    assert face_direction(np.full_like(astronaut, 128), [x0, y0, x1, y1]) is None  # no face, no direction
+    assert face_direction(np.full_like(astronaut, 128), rec["face"]["box"]) is None  # no face, no direction
+    assert "direction" not in estimate_pose(astronaut, PoseConfig(face_mesh=False))["face"]
 
 
 def test_the_direction_follows_the_true_head_on_synthetic_close_ups(make_album):
