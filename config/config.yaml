@@ -362,6 +362,7 @@ bodyfit:                    # the album body fit (rule bodyfit -> bodyfit/<subje
   face_box_weight: 1.0  # face close-ups (no keypoint below the shoulders): the face's projected width held to the detected face box's, squared log ratio (0 = off)
   world_weight: 0.0     # the detector's 3D bone directions (BlazePose world keypoints) beside the keypoint term; 0.01, about the ratio of their noises, was neutral on synth5 (0 = 2D only)
   world_scale: 0.5      # Geman-McClure scale of a bone's direction error (chord between unit vectors; 0.5 = 29 degrees)
+  shoulder_widening: 0.035  # the detector draws a turned chest's shoulders this much x |sin 2 turn| x the torso's 2D length farther apart than they project (about 7 % of their width at 45 degrees); the model's are widened alike, else the fit turns such bodies squarer to the camera (0 = off)
   silhouette_scale: 0.05  # Geman-McClure scale of silhouette distances (x the person's 2D size)
   min_confidence: 0.3   # keypoints below this confidence are ignored
   min_keypoints: 6      # photos with fewer usable keypoints are not used

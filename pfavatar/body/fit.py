@@ -53,6 +53,7 @@ from annotated_types import Ge, Interval
 
 from pfavatar.body import kinematics as kin
 from pfavatar.body.album_fit import AlbumFit, PhotoFit, PhotoInput
+from pfavatar.body.detector_convention import SHOULDER_WIDENING, widened_shoulders
 from pfavatar.body.camera import Camera, look_at, orbit_eye
 from pfavatar.body.facing import mirrored
 from pfavatar.body.fit_facing import choose_facing, colour_disagreement, head_facing_angles, rule_out_facing_away
@@ -123,6 +124,7 @@ class FitConfig:
     face_direction_scale: Positive = 0.5  # Geman-McClure scale of that chord (0.5 = 29 degrees)
     face_box_weight: NonNegative = 1.0  # in a face close-up (no keypoint below the shoulders: the detector extrapolates the neck and shoulders of a body cut off there), the face's projected width is held to the detected face box's: squared log of their ratio (0 = off)
     world_weight: NonNegative = 0.0  # weight of the detector's 3D bone directions (BlazePose world keypoints, photos showing both hips) beside the keypoint term, to decide what 2D leaves open, a limb's depth or the body's turn; 0.01, about the ratio of their noises (2D residuals ~2 % of the person's size, 3D directions ~15 degrees off), was neutral on synth5 (0 = 2D only)
+    shoulder_widening: NonNegative = SHOULDER_WIDENING  # the detector draws a turned chest's shoulders this much x |sin 2 turn| x the torso's 2D length farther apart than they project; the model's projected shoulders are widened alike before the comparison (`pfavatar.body.detector_convention`), else the fit turns such bodies squarer to the camera (0 = off)
     world_scale: Positive = 0.5  # Geman-McClure scale of a bone's direction error (chord between unit vectors; 0.5 = 29 degrees)
     silhouette_scale: Positive = 0.05  # Geman-McClure scale of silhouette distances, in units of the person's 2D size
     min_confidence: Fraction = 0.3  # keypoints below this confidence are ignored
@@ -157,9 +159,6 @@ class _Batch:
 
     def rotation(self) -> torch.Tensor:
         return kin.rotvec_to_matrix(self.drot) @ self.R0
-
-    def pixels(self, pts: torch.Tensor) -> torch.Tensor:
-        return project(pts, self.rotation(), self.trans, self.f, self.wh)
 
     def select(self, rows: torch.Tensor) -> "_Batch":
         """The chosen rows, their cameras and poses as found so far."""
@@ -305,12 +304,23 @@ def _camera_terms(b: _Batch, R: torch.Tensor, cfg: FitConfig) -> torch.Tensor:
     return cost
 
 
+def _detector_pixels(rig: FitRig, j: torch.Tensor, G: torch.Tensor, b: _Batch, R: torch.Tensor, cfg: FitConfig) -> torch.Tensor:
+    """(B, 18, 2) where the detector would draw keypoints `j` (B, 18, 3), posed by transforms `G`,
+    seen through rotations `R`: their projections, the shoulders of a turned chest widened
+    (`pfavatar.body.detector_convention`)."""
+    pix = project(j, R, b.trans, b.f, b.wh)
+    if not cfg.shoulder_widening:
+        return pix
+    chest = R @ rig.joint_rotation(G, "spine3") @ torch.as_tensor(FRONT, dtype=R.dtype)
+    return widened_shoulders(pix, chest, cfg.shoulder_widening)
+
+
 def _image_terms(rig: FitRig, j: torch.Tensor, G: torch.Tensor, b: _Batch, R: torch.Tensor, cfg: FitConfig) -> torch.Tensor:
     """(B,) the keypoint term of joints `j` (B, J, 3), posed by transforms `G`, seen through
     rotations `R`, the camera priors, the posed head's facing against the detected face's, and
     the detector's 3D bone directions against theirs in the camera frame (rotation only: a
     direction does not move with the camera)."""
-    per = keypoint_loss(project(j, R, b.trans, b.f, b.wh), b.kp, b.conf, b.size2d, cfg.robust_scale) + _camera_terms(b, R, cfg)
+    per = keypoint_loss(_detector_pixels(rig, j, G, b, R, cfg), b.kp, b.conf, b.size2d, cfg.robust_scale) + _camera_terms(b, R, cfg)
     if cfg.face_direction_weight and b.face_dir is not None:
         front = R @ rig.joint_rotation(G, "head") @ torch.as_tensor(FACE_FRONT, dtype=R.dtype)
         per = per + cfg.face_direction_weight * direction_loss(front, b.face_dir, cfg.face_direction_scale)
@@ -414,8 +424,8 @@ def _report(rig: FitRig, photos: list[PhotoInput], b: _Batch, best: torch.Tensor
     direction that face points)."""
     with torch.no_grad():
         j, _, G = rig.posed(b.pose, with_vertices=False)
-        err_px = (b.pixels(j) - b.kp[..., :2]).norm(dim=-1)
         R = b.rotation()
+        err_px = (_detector_pixels(rig, j, G, b, R, cfg) - b.kp[..., :2]).norm(dim=-1)
         head = R @ rig.joint_rotation(G, "head") @ torch.as_tensor(FACE_FRONT, dtype=R.dtype)
         face_off = torch.rad2deg(torch.acos((head * b.face_dir).sum(-1).clamp(-1, 1))) if b.face_dir is not None else None
     fits = []
