@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-NECK, R_SHOULDER, L_SHOULDER, R_HIP, L_HIP = 1, 2, 5, 8, 11
+R_SHOULDER, L_SHOULDER, R_HIP, L_HIP = 2, 5, 8, 11
 # Measured by `calibrate` on 24 synthetic albums of the demo profile (cal_1-cal_24: neither synth5
 # nor the albums the fit is judged on), the 226 photos whose shoulders and hips the detector
 # reports: 0.0351 (halves cal_1-12 and cal_13-24: 0.0337 and 0.0366).

@@ -53,8 +53,8 @@ from annotated_types import Ge, Interval
 
 from pfavatar.body import kinematics as kin
 from pfavatar.body.album_fit import AlbumFit, PhotoFit, PhotoInput
-from pfavatar.body.detector_convention import SHOULDER_WIDENING, widened_shoulders
 from pfavatar.body.camera import Camera, look_at, orbit_eye
+from pfavatar.body.detector_convention import SHOULDER_WIDENING, widened_shoulders
 from pfavatar.body.facing import mirrored
 from pfavatar.body.fit_facing import choose_facing, colour_disagreement, head_facing_angles, rule_out_facing_away
 from pfavatar.body.fit_rig import FitRig
