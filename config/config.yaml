@@ -162,7 +162,7 @@ pose:
   masked_input: false       # detect on the person-masked photo (helps in heavy clutter)
   min_keypoints: 4          # photos with fewer visible body joints are rejected
   face_confidence: 0.6      # a BlazeFace face this sure, over the head keypoints, marks the photo as showing the face: the body fit's facing cue (1 = no face detection)
-  face_mesh: true           # record which way that face points (Face Mesh on a crop of twice its box): the body fit turns the head to it (bodyfit.face_direction_weight)
+  face_mesh: true           # record which way that face points (Face Mesh on a crop of twice its box): the body fit turns the head to it (bodyfit.face_direction_weight); a face Face Mesh cannot find there is not counted as seen (the heads of such detections were turned 51-172 degrees)
   flip_test: false          # also detect on the mirrored photo and average the two detections, matched side to side (median keypoint error 11-13 % lower on synthetic albums; synth5's height track: held-out photos 13.09 against 13.10 dB, GT views 23.68 dB both, rotation error 15.1 against 14.3 degrees)
   flip_max_disagreement: 0.1  # ... unless they disagree by more than this fraction of the person's size: then the plain detection alone
 
@@ -334,6 +334,8 @@ bodyfit:                    # the album body fit (rule bodyfit -> bodyfit/<subje
   colour_min_turn_deg: 90.0  # ... if they turn the body at least this far from the keypoints' best: a depth flip (front for back, left for right), which keypoints cannot see; a checked or striped outfit paints nearly as well a quarter turn off (0 = every close hypothesis)
   face_direction_weight: 0.03  # the posed head turned to the direction the detected face points (pose.face_mesh): a robust chord between them beside the keypoint term (0 = off)
   face_direction_scale: 0.5  # Geman-McClure scale of that chord (0.5 = 29 degrees)
+  face_refit_deg: 45.0      # a photo whose fitted head ends farther than this from where its detected face points is fitted again from every facing hypothesis with the face chord's scale widened to face_refit_scale, and the new fit kept where its head ends nearer the face (fit.json: facing.face_refit_from_deg): past its scale the chord gives up on the face, and keypoints the detector drew frontal keep the head frontal (180 = never)
+  face_refit_scale: 1.0     # the face chord's scale in that refit (1.0 = 60 degrees)
   face_away_deg: 160.0  # a photo that shows the face (pose.face_confidence) is never fitted with the head facing farther than this from its camera (180 = no such rule)
   max_colour_disagreement: 2.0  # photos whose colours disagree with the other photos' by more than this x the album's median are dropped
   global_iters: 60      # Adam iterations on the camera only
@@ -367,7 +369,7 @@ bodyfit:                    # the album body fit (rule bodyfit -> bodyfit/<subje
   min_confidence: 0.3   # keypoints below this confidence are ignored
   min_keypoints: 6      # photos with fewer usable keypoints are not used
   max_error: 0.05       # photos whose mean keypoint error exceeds this fraction of the person's height are dropped
-  min_silhouette_iou: 0.6  # photos whose fitted body overlaps the person mask less than this are dropped
+  min_silhouette_iou: 0.65  # photos whose fitted body overlaps the person mask less than this are dropped (on 24 calibration albums the one used photo between 0.6 and 0.65 was 89 degrees off, the next ones up 42 and 16)
   shape_step: 0.05      # finite-difference step of the shape linearisation
   seed: 0               # seed of the vertex and contour subsets of the silhouette term
 

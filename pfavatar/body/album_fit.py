@@ -22,7 +22,7 @@ class PhotoInput:
     mask: np.ndarray | None = None  # person mask (any size, same aspect), > 0.5 = person
     image: np.ndarray | None = None  # the photo, RGB in [0, 1] (any size, same aspect): decides the facing by colour
     focal_px: float | None = None  # focal length in pixels at (width, height), e.g. from EXIF
-    face_seen: bool = False  # a face detector found the person's face (pose stage): the body does not face away
+    face_seen: bool = False  # a face detector found the person's face and Face Mesh, where it ran, found it too (pose stage): the body does not face away
     face_box: tuple[float, float, float, float] | None = None  # that face's box (x0, y0, x1, y1 px)
     face_direction: np.ndarray | None = None  # (3,) which way that face points, in the frame of the ray through the box's centre (pose stage's face.direction)
     world: np.ndarray | None = None  # (18, 3) the detector's 3D keypoints in the camera's axes (x right, y down, z away), any scale

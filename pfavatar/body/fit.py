@@ -122,6 +122,8 @@ class FitConfig:
     close_up_shoulders: bool = False  # fit a face close-up to the detector's neck and shoulders (false: they only place its start, its face keypoints, face box and mask fit it: the detector draws a cut-off body's shoulders 8-15 cm in, which turns the fitted torso against the head)
     face_direction_weight: NonNegative = 0.03  # the posed head turned to the direction the detected face points (pose stage's face.direction): a robust chord between them, beside the keypoint term (0 = off)
     face_direction_scale: Positive = 0.5  # Geman-McClure scale of that chord (0.5 = 29 degrees)
+    face_refit_deg: Annotated[float, Interval(ge=0, le=180)] = 45.0  # a photo whose fitted head ends farther than this from where its detected face points is fitted again from every facing hypothesis with the chord's scale widened to face_refit_scale, and the new fit kept where its head ends nearer the face: past its scale the chord gives up on the face, and keypoints that the detector drew frontal keep the head frontal (180 = never)
+    face_refit_scale: Positive = 1.0  # the chord's scale in that refit (1.0 = 60 degrees)
     face_box_weight: NonNegative = 1.0  # in a face close-up (no keypoint below the shoulders: the detector extrapolates the neck and shoulders of a body cut off there), the face's projected width is held to the detected face box's: squared log of their ratio (0 = off)
     world_weight: NonNegative = 0.0  # weight of the detector's 3D bone directions (BlazePose world keypoints, photos showing both hips) beside the keypoint term, to decide what 2D leaves open, a limb's depth or the body's turn; 0.01, about the ratio of their noises (2D residuals ~2 % of the person's size, 3D directions ~15 degrees off), was neutral on synth5 (0 = 2D only)
     shoulder_widening: NonNegative = SHOULDER_WIDENING  # the detector draws a turned chest's shoulders this much x |sin 2 turn| x the torso's 2D length farther apart than they project; the model's projected shoulders are widened alike before the comparison (`pfavatar.body.detector_convention`), else the fit turns such bodies squarer to the camera (0 = off)
@@ -130,7 +132,7 @@ class FitConfig:
     min_confidence: Fraction = 0.3  # keypoints below this confidence are ignored
     min_keypoints: Annotated[int, Interval(ge=1, le=18)] = 6  # photos with fewer usable keypoints are not fitted
     max_error: Positive = 0.05  # photos whose mean keypoint error exceeds this fraction of the person's height are dropped
-    min_silhouette_iou: Fraction = 0.6  # photos whose fitted body overlaps the mask less than this are dropped
+    min_silhouette_iou: Fraction = 0.65  # photos whose fitted body overlaps the mask less than this are dropped
     shape_step: Positive = 0.05  # finite-difference step of the shape linearisation
     seed: NonNegativeInt = 0  # seed of the vertex and contour subsets of the silhouette term
 
@@ -152,6 +154,7 @@ class _Batch:
     drot: torch.Tensor  # (B, 3), trained
     face_w: torch.Tensor | None = None  # (B,) a face close-up's detected face width (px), 0 elsewhere (the refinement's face-box term, and the camera-height prior skips close-ups)
     face_dir: torch.Tensor | None = None  # (B, 3) which way the detected face points, camera axes (zero: none)
+    face_scale: torch.Tensor | None = None  # (B,) the face chord's Geman-McClure scale per row (None: face_direction_scale)
 
     def face_vertices(self) -> int:
         """How many of the rig's vertices, at the end of its subset, are the face-box term's."""
@@ -165,7 +168,16 @@ class _Batch:
         return _Batch(self.kp[rows], self.world[rows], self.conf[rows], self.wh[rows], self.f[rows], self.size2d[rows],
                       self.rotation()[rows].detach(), self.trans[rows].detach().clone().requires_grad_(True),
                       self.pose[rows].detach().clone().requires_grad_(True), _zeros(len(rows), 3),
-                      None if self.face_w is None else self.face_w[rows], None if self.face_dir is None else self.face_dir[rows])
+                      None if self.face_w is None else self.face_w[rows], None if self.face_dir is None else self.face_dir[rows],
+                      None if self.face_scale is None else self.face_scale[rows])
+
+    def put(self, row: int, other: "_Batch", k: int) -> None:
+        """Row `row` becomes row `k` of `other` (targets, camera and pose alike)."""
+        with torch.no_grad():
+            for name in ("kp", "world", "conf", "wh", "f", "size2d", "R0", "trans", "pose", "drot", "face_w", "face_dir", "face_scale"):
+                mine, theirs = getattr(self, name), getattr(other, name)
+                if mine is not None and theirs is not None:
+                    mine[row] = theirs[k]
 
     def settle(self) -> None:
         """Fold the rotation step into R0 (the next loop starts from the camera found so far)."""
@@ -198,24 +210,11 @@ def fit_album(model: BodyModel, shape: dict[str, float], canonical: CanonicalPos
     girth: dict = {}
     if usable:
         sel = [photos[i] for i in usable]
-        N, H = len(sel), cfg.yaw_starts * (2 if cfg.mirror_hypotheses else 1)
-        hyp = _hypotheses(rig, sel, cfg)
-        hyp.face_w = face_w.repeat_interleave(H)
-        hyp.face_dir = _face_directions(sel, hyp.f.view(N, H)[:, 0]).repeat_interleave(H, 0)
-        if not cfg.close_up_shoulders:  # after the start, which they place at the right distance
-            hyp.conf[:, list(NECK_SHOULDERS)] *= (hyp.face_w == 0)[:, None]
-        losses = _fit_keypoints(rig, hyp, cfg).view(N, H)
-        with torch.no_grad():
-            R = hyp.rotation()
-            angles = head_facing_angles(rig, hyp.pose, R, hyp.trans).view(N, H)
-            losses, ruled = rule_out_facing_away(losses, angles, sel, cfg.face_away_deg)
-            best = choose_facing(rig, sel, losses, R.view(N, H, 3, 3), hyp.trans.view(N, H, 3),
-                                 hyp.pose.view(N, H, -1), hyp.f.view(N, H)[:, 0], cfg.yaw_starts, cfg.hypothesis_margin,
-                                 cfg.max_colour_disagreement, cfg.mask_resolution, cfg.colour_min_turn_deg)
-        batch = hyp.select(torch.arange(N) * H + best)
+        batch, best, ruled = _facing_fit(rig, sel, face_w, cfg.face_direction_scale, cfg)
         sils = Silhouettes([p.mask for p in sel], [(p.width, p.height) for p in sel], cfg.mask_resolution, cfg.contour_points, rng)
         body, rig = _refine(model, body, rig, names, batch, sils, held, cfg)
-        fits = _report(rig, sel, batch, best, ruled, cfg)
+        refit = _refit_faces(rig, sel, batch, best, ruled, face_w, cfg)
+        fits = _report(rig, sel, batch, best, ruled, refit, cfg)
         if cfg.fit_girth and model.girth_parameter() in names:
             body, girth = fit_girth(model, body, _girth_views(sel, fits, batch.face_w > 0, cfg), held)
         _judge(body, sel, fits, batch.face_w > 0, cfg)
@@ -223,6 +222,29 @@ def fit_album(model: BodyModel, shape: dict[str, float], canonical: CanonicalPos
             out[i] = fit
     return AlbumFit(body, out, stature=stature_record(body, cfg.height_m, held, shape_given=not cfg.fit_shape and bool(shape)),
                     girth=girth)
+
+
+def _facing_fit(rig: FitRig, photos: list[PhotoInput], face_w: torch.Tensor, face_scale: float,
+                cfg: FitConfig) -> tuple[_Batch, torch.Tensor, torch.Tensor]:
+    """Stages 1-2 from every facing hypothesis of each photo, the face chord at `face_scale`:
+    the chosen rows (one per photo), the hypothesis each chose (N,) and how many hypotheses its
+    detected face ruled out (N,)."""
+    N, H = len(photos), cfg.yaw_starts * (2 if cfg.mirror_hypotheses else 1)
+    hyp = _hypotheses(rig, photos, cfg)
+    hyp.face_w = face_w.repeat_interleave(H)
+    hyp.face_dir = _face_directions(photos, hyp.f.view(N, H)[:, 0]).repeat_interleave(H, 0)
+    hyp.face_scale = torch.full((N * H,), face_scale, dtype=torch.float64)
+    if not cfg.close_up_shoulders:  # after the start, which they place at the right distance
+        hyp.conf[:, list(NECK_SHOULDERS)] *= (hyp.face_w == 0)[:, None]
+    losses = _fit_keypoints(rig, hyp, cfg).view(N, H)
+    with torch.no_grad():
+        R = hyp.rotation()
+        angles = head_facing_angles(rig, hyp.pose, R, hyp.trans).view(N, H)
+        losses, ruled = rule_out_facing_away(losses, angles, photos, cfg.face_away_deg)
+        best = choose_facing(rig, photos, losses, R.view(N, H, 3, 3), hyp.trans.view(N, H, 3),
+                             hyp.pose.view(N, H, -1), hyp.f.view(N, H)[:, 0], cfg.yaw_starts, cfg.hypothesis_margin,
+                             cfg.max_colour_disagreement, cfg.mask_resolution, cfg.colour_min_turn_deg)
+    return hyp.select(torch.arange(N) * H + best), best, ruled
 
 
 def _girth_views(photos: list[PhotoInput], fits: list[PhotoFit], close_up: torch.Tensor, cfg: FitConfig) -> list[GirthView]:
@@ -322,11 +344,59 @@ def _image_terms(rig: FitRig, j: torch.Tensor, G: torch.Tensor, b: _Batch, R: to
     direction does not move with the camera)."""
     per = keypoint_loss(_detector_pixels(rig, j, G, b, R, cfg), b.kp, b.conf, b.size2d, cfg.robust_scale) + _camera_terms(b, R, cfg)
     if cfg.face_direction_weight and b.face_dir is not None:
-        front = R @ rig.joint_rotation(G, "head") @ torch.as_tensor(FACE_FRONT, dtype=R.dtype)
-        per = per + cfg.face_direction_weight * direction_loss(front, b.face_dir, cfg.face_direction_scale)
+        scale = cfg.face_direction_scale if b.face_scale is None else b.face_scale
+        per = per + cfg.face_direction_weight * direction_loss(_head_front(rig, G, R), b.face_dir, scale)
     if cfg.world_weight:
         per = per + cfg.world_weight * world_direction_loss(j @ R.transpose(1, 2), b.world, b.conf, cfg.world_scale)
     return per
+
+
+def _head_front(rig: FitRig, G: torch.Tensor, R: torch.Tensor) -> torch.Tensor:
+    """(B, 3) the posed head's front in camera axes, of transforms `G` seen through rotations `R`."""
+    return R @ rig.joint_rotation(G, "head") @ torch.as_tensor(FACE_FRONT, dtype=R.dtype)
+
+
+def _face_off_deg(rig: FitRig, b: _Batch) -> torch.Tensor | None:
+    """(B,) degrees between each row's posed head and the direction its detected face points
+    (NaN without one); None when no photo has a face direction."""
+    if b.face_dir is None:
+        return None
+    with torch.no_grad():
+        _, _, G = rig.posed(b.pose, with_vertices=False)
+        cos = (_head_front(rig, G, b.rotation()) * b.face_dir).sum(-1).clamp(-1, 1)
+    return torch.where(b.face_dir.abs().sum(-1) > 0, torch.rad2deg(torch.acos(cos)), torch.nan)
+
+
+def _refit_faces(rig: FitRig, photos: list[PhotoInput], b: _Batch, best: torch.Tensor, ruled: torch.Tensor,
+                 face_w: torch.Tensor, cfg: FitConfig) -> dict[int, float]:
+    """Fit again, from every facing hypothesis, each photo whose head ends more than
+    `face_refit_deg` from its detected face, with the face chord's scale widened to
+    `face_refit_scale`, and keep the new fit where its head ends nearer the face; the other
+    photos stay as they are. `b`, `best` and `ruled` are updated in place; returns {row: how far
+    off the head was (degrees)} for the photos refitted."""
+    off = _face_off_deg(rig, b)
+    if off is None or not cfg.face_direction_weight or cfg.face_refit_deg >= 180:
+        return {}
+    rows = (torch.nan_to_num(off, nan=0.0) > cfg.face_refit_deg).nonzero()[:, 0].tolist()
+    if not rows:
+        return {}
+    sub_photos = [photos[n] for n in rows]
+    sub, sub_best, sub_ruled = _facing_fit(rig, sub_photos, face_w[rows], cfg.face_refit_scale, cfg)
+    sils = Silhouettes([p.mask for p in sub_photos], [(p.width, p.height) for p in sub_photos], cfg.mask_resolution,
+                       cfg.contour_points, np.random.default_rng(cfg.seed))
+    _adam([sub.drot, sub.trans, sub.pose], cfg.lr * 0.5, cfg.refine_iters, lambda: _refine_loss(rig, sub, sils, None, cfg))
+    sub.settle()
+    new_off = _face_off_deg(rig, sub)
+    before = {}
+    for k, n in enumerate(rows):
+        better = bool(new_off[k] < off[n])
+        log.info("photo %s: head %.0f degrees from its detected face; refitted with the face term's scale %.2f: %.0f degrees (%s)",
+                 photos[n].id, float(off[n]), cfg.face_refit_scale, float(new_off[k]), "kept" if better else "not kept")
+        if better:
+            b.put(n, sub, k)
+            best[n], ruled[n] = sub_best[k], sub_ruled[k]
+            before[n] = float(off[n])
+    return before
 
 
 def _fit_keypoints(rig: FitRig, b: _Batch, cfg: FitConfig) -> torch.Tensor:
@@ -381,20 +451,24 @@ def _refine(model: BodyModel, body: Body, rig: FitRig, names: list[str], b: _Bat
     return body, rig
 
 
-def _refine_loss(rig: FitRig, b: _Batch, sils: Silhouettes, delta: torch.Tensor | None, cfg: FitConfig) -> torch.Tensor:
-    """The photos' keypoint, pose and silhouette terms for a shape `delta` of the linearised body."""
+def _refine_loss(rig: FitRig, b: _Batch, sils: Silhouettes, delta: torch.Tensor | None, cfg: FitConfig,
+                 rows: torch.Tensor | None = None) -> torch.Tensor:
+    """The photos' keypoint, pose and silhouette terms for a shape `delta` of the linearised body,
+    summed over `rows` ((B,) bool; all of them by default)."""
+    rows = torch.ones(len(b.f), dtype=torch.bool) if rows is None else rows
     j, v, G = rig.posed(b.pose, delta)
     R = b.rotation()
     per = _image_terms(rig, j, G, b, R, cfg) + _pose_terms(rig, b.pose, cfg)
     vpix = project(v, R, b.trans, b.f, b.wh)
     n_sil = vpix.shape[1] - b.face_vertices()
-    sil = torch.stack([sils.loss(n, vpix[n, :n_sil], float(b.size2d[n]), cfg.silhouette_scale) for n in range(len(b.f))])
-    total = (per + cfg.silhouette_weight * sil).sum()
+    sil = torch.stack([sils.loss(n, vpix[n, :n_sil], float(b.size2d[n]), cfg.silhouette_scale) if rows[n] else per.new_zeros(())
+                       for n in range(len(b.f))])
+    per = per + cfg.silhouette_weight * sil
     if n_sil < vpix.shape[1]:
         x = vpix[:, n_sil:, 0]
         ratio = (x.amax(1) - x.amin(1)).clamp(min=1.0) / b.face_w.clamp(min=1.0)
-        total = total + cfg.face_box_weight * (torch.log(ratio).square() * (b.face_w > 0)).sum()
-    return total
+        per = per + cfg.face_box_weight * torch.log(ratio).square() * (b.face_w > 0)
+    return per[rows].sum()
 
 
 def _face_directions(photos: list[PhotoInput], f: torch.Tensor) -> torch.Tensor:
@@ -418,16 +492,16 @@ def _close_up_face_widths(photos: list[PhotoInput], cfg: FitConfig) -> torch.Ten
                          for p in photos], dtype=torch.float64)
 
 
-def _report(rig: FitRig, photos: list[PhotoInput], b: _Batch, best: torch.Tensor, ruled: torch.Tensor, cfg: FitConfig) -> list[PhotoFit]:
+def _report(rig: FitRig, photos: list[PhotoInput], b: _Batch, best: torch.Tensor, ruled: torch.Tensor, refit: dict[int, float],
+            cfg: FitConfig) -> list[PhotoFit]:
     """Each photo's fitted pose, camera, keypoint error and facing hypothesis (and how many
-    hypotheses its detected face ruled out, and how far the fitted head turned from the
-    direction that face points)."""
+    hypotheses its detected face ruled out, how far the fitted head turned from the direction
+    that face points, and how far it was before a refit turned it, `refit`)."""
     with torch.no_grad():
         j, _, G = rig.posed(b.pose, with_vertices=False)
         R = b.rotation()
         err_px = (_detector_pixels(rig, j, G, b, R, cfg) - b.kp[..., :2]).norm(dim=-1)
-        head = R @ rig.joint_rotation(G, "head") @ torch.as_tensor(FACE_FRONT, dtype=R.dtype)
-        face_off = torch.rad2deg(torch.acos((head * b.face_dir).sum(-1).clamp(-1, 1))) if b.face_dir is not None else None
+    face_off = _face_off_deg(rig, b)
     fits = []
     for n, p in enumerate(photos):
         w = b.conf[n]
@@ -437,7 +511,8 @@ def _report(rig: FitRig, photos: list[PhotoInput], b: _Batch, best: torch.Tensor
                              facing={"hypothesis": int(best[n]) % cfg.yaw_starts, "mirrored": bool(best[n] >= cfg.yaw_starts),
                                      "face_seen": p.face_seen, **({"ruled_out": int(ruled[n])} if ruled[n] else {}),
                                      **({"face_direction_off_deg": round(float(face_off[n]), 1)}
-                                        if face_off is not None and bool(b.face_dir[n].abs().sum() > 0) else {})}))
+                                        if face_off is not None and not bool(face_off[n].isnan()) else {}),
+                                     **({"face_refit_from_deg": round(refit[n], 1)} if n in refit else {})}))
     return fits
 
 

@@ -67,6 +67,9 @@ def read_photos(samples: dict, data_root: Path) -> list[PhotoInput]:
             face = record.get("face")
             box = None if not face else tuple(float(v) for v in np.asarray(face["box"], dtype=np.float64).reshape(4))
             direction = None if not face or face.get("direction") is None else np.asarray(face["direction"], dtype=np.float64).reshape(3)
+            # a face that Face Mesh, run on it, could not find is no proof of a face: on 41 synthetic albums all 28
+            # such detections were of heads turned 51-172 degrees from the camera, the only one past 160 a back view
+            seen = bool(face) and (direction is not None or "direction" not in face)
         except (OSError, ValueError, KeyError, TypeError) as exc:
             raise InputError(f"{kp_path}: not an OpenPose-18 keypoint file ({exc})") from None
         mask = cv2.imread(str(data_root / s["mask"]), cv2.IMREAD_GRAYSCALE)
@@ -75,7 +78,7 @@ def read_photos(samples: dict, data_root: Path) -> list[PhotoInput]:
         w, h = int(s["width"]), int(s["height"])
         image = read_image(data_root / s["image"], "rgb")
         photos.append(PhotoInput(s["id"], kp, w, h, mask.astype(np.float32) / 255.0, image, focal_px(focals.get(s["id"]), w, h),
-                                 face_seen=bool(face), face_box=box, face_direction=direction, world=world))
+                                 face_seen=seen, face_box=box, face_direction=direction, world=world))
     return photos
 
 

@@ -58,7 +58,7 @@ class PoseConfig:
     masked_input: bool = False  # detect on the person-masked photo (helps in heavy clutter)
     min_keypoints: Annotated[int, Interval(ge=0, le=18)] = 4  # photos with fewer visible body joints are rejected
     face_confidence: Fraction = 0.6  # a BlazeFace face this sure, over the head keypoints, marks the photo as showing the face (1 = never)
-    face_mesh: bool = True  # record which way that face points (Face Mesh on a crop around its box): the body fit turns the head to it
+    face_mesh: bool = True  # record which way that face points (Face Mesh on a crop around its box): the body fit turns the head to it, and counts a face Face Mesh cannot find there as not seen
     flip_test: bool = False  # also detect on the mirrored photo and average the two detections (test-time augmentation)
     flip_max_disagreement: Fraction = 0.1  # ... unless they disagree by more than this fraction of the person's size (mean over landmarks): then the plain detection alone
 

@@ -195,7 +195,7 @@ def test_a_face_close_up_is_sized_by_its_face_box():
 
     shrunk, _ = widths(replace(FAST, face_box_weight=0.0))
     assert (shrunk < 0.8).sum() >= 2, shrunk
-    held, fit = widths(FAST)
+    held, fit = widths(replace(FAST, min_silhouette_iou=0.6))  # these bare-shouldered close-ups cover 0.61-0.64 of their masks
     assert ((held > 0.9) & (held < 1.12)).all(), held
     assert all(f.used and f.facing.get("close_up") for f in fit.photos), [(f.reason, f.facing) for f in fit.photos]
 

@@ -189,3 +189,34 @@ def test_the_fitted_head_turns_to_the_detected_face_direction(album):
 
     assert head_error(replace(FAST, face_direction_weight=0.0)) > 35
     assert head_error(FAST) < 15
+
+
+def test_a_head_left_far_from_its_detected_face_is_refitted(album):
+    """A face close-up whose keypoints and mask show a frontal head, and a face mesh that saw it
+    turned 75 degrees (BlazePose draws a frontal face on a profile): past the face chord's scale
+    the fit gives up on the face, so the photo is fitted again with the scale widened, the new fit
+    is kept as its head ends nearer the face, fit.json says from how far, and the other photos
+    stay as they were."""
+    from pfavatar.body.fit import BELOW_SHOULDERS
+
+    model, true, photos, truth = album
+    cam = Camera.orbit(0, 0, 0.9, 50, W, H, target=(0, 1.45, 0))
+    posed = true.pose(true.zero_pose())
+    kp = np.asarray(project_keypoints(true, cam, posed).body, np.float64)
+    kp[list(BELOW_SHOULDERS), 2] = 0.0
+    head = kp[[0, 14, 15, 16, 17], :2]
+    box = (*(head.min(0) - 3), *(head.max(0) + 3))
+    turned = np.array([np.sin(np.radians(75.0)), 0.0, -np.cos(np.radians(75.0))])
+    close_up = PhotoInput("close", kp, W, H, silhouette(true, true.zero_pose(), cam).astype(np.float32),
+                          face_seen=True, face_box=box, face_direction=turned)
+    others = [replace(p, image=None) for p in photos]
+    album_photos = [close_up] + others
+    kept = fit_album(model, dict(true.shape), true.canonical_pose, album_photos, replace(FAST, face_refit_deg=180.0)).photos
+    refit = fit_album(model, dict(true.shape), true.canonical_pose, album_photos, FAST).photos
+    print(kept[0].facing, refit[0].facing)
+    off = kept[0].facing["face_direction_off_deg"]
+    assert off > FAST.face_refit_deg and "face_refit_from_deg" not in kept[0].facing
+    assert refit[0].facing["face_refit_from_deg"] == pytest.approx(off, abs=0.2)
+    assert refit[0].facing["face_direction_off_deg"] < off - 20
+    for a, b in zip(kept[1:], refit[1:]):
+        assert torch.equal(a.camera.w2c, b.camera.w2c) and a.pose.to_json(true.joint_names) == b.pose.to_json(true.joint_names)

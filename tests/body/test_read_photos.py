@@ -1,4 +1,4 @@
-"""The body fit reads each photo's detected face (absent = not seen) and the detector's 3D
+"""The body fit reads each photo's detected face (absent, or not confirmed by Face Mesh = not seen) and the detector's 3D
 keypoints (absent = none) from its keypoint file; a malformed one names the file."""
 
 import json
@@ -46,3 +46,17 @@ def test_the_face_and_world_records_reach_the_fit(tmp_path):
 def test_a_malformed_record_names_its_file(tmp_path, bad):
     with pytest.raises(InputError, match="k0.json"):
         read_photos(album(tmp_path, [bad, {}, {}]), tmp_path)
+
+
+def test_a_face_that_face_mesh_could_not_find_is_not_seen(tmp_path):
+    """BlazeFace's detections that Face Mesh, run on them, could not confirm were of turned heads
+    (and once of a back view): they do not rule out the facing-away hypotheses. Without the mesh
+    (no direction recorded at all) the detection alone counts."""
+    box = [1, 1, 5, 5]
+    faces = [{"face": {"score": 0.7, "box": box, "direction": None}},
+             {"face": {"score": 0.9, "box": box, "direction": [0.0, 0.0, -1.0]}},
+             {"face": {"score": 0.9, "box": box}}]
+    photos = read_photos(album(tmp_path, faces), tmp_path)
+    assert [p.face_seen for p in photos] == [False, True, True]
+    assert all(p.face_box == (1.0, 1.0, 5.0, 5.0) for p in photos)  # the box still measures a close-up's face
+    assert photos[0].face_direction is None and np.allclose(photos[1].face_direction, [0, 0, -1])
