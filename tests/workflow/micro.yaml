@@ -18,7 +18,8 @@ profiles:
       occupancy: {resolution: 16}
       render: {step_size: 0.03}
       export: {turntable_frames: 2, turntable_size: 48, mesh_resolution: 24}
-    bodyfit: {global_iters: 5, pose_iters: 5, refine_iters: 5, refine_rounds: 1, silhouette_vertices: 300, contour_points: 50, mask_resolution: 64}
+    bodyfit: {global_iters: 5, pose_iters: 5, refine_iters: 5, refine_rounds: 1, silhouette_vertices: 300, contour_points: 50, mask_resolution: 64,
+              min_silhouette_iou: 0.6}  # five iterations leave crude fits (IoU 0.64-0.74 here): the chain needs photos to use and hold out
     boothavatar:
       train: {steps: 4, resolution: 16, unet_resolution: 64, checkpoint_every: 2, validate_every: 4, validation_size: 32, log_every: 1}
       weights: {sds: 0.002}
