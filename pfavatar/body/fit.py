@@ -154,7 +154,7 @@ class _Batch:
     drot: torch.Tensor  # (B, 3), trained
     face_w: torch.Tensor | None = None  # (B,) a face close-up's detected face width (px), 0 elsewhere (the refinement's face-box term, and the camera-height prior skips close-ups)
     face_dir: torch.Tensor | None = None  # (B, 3) which way the detected face points, camera axes (zero: none)
-    face_scale: torch.Tensor | None = None  # (B,) the face chord's Geman-McClure scale per row (None: face_direction_scale)
+    face_scale: torch.Tensor | None = None  # (B,) the face chord's Geman-McClure scale per row (set with face_dir)
 
     def face_vertices(self) -> int:
         """How many of the rig's vertices, at the end of its subset, are the face-box term's."""
@@ -344,8 +344,7 @@ def _image_terms(rig: FitRig, j: torch.Tensor, G: torch.Tensor, b: _Batch, R: to
     direction does not move with the camera)."""
     per = keypoint_loss(_detector_pixels(rig, j, G, b, R, cfg), b.kp, b.conf, b.size2d, cfg.robust_scale) + _camera_terms(b, R, cfg)
     if cfg.face_direction_weight and b.face_dir is not None:
-        scale = cfg.face_direction_scale if b.face_scale is None else b.face_scale
-        per = per + cfg.face_direction_weight * direction_loss(_head_front(rig, G, R), b.face_dir, scale)
+        per = per + cfg.face_direction_weight * direction_loss(_head_front(rig, G, R), b.face_dir, b.face_scale)
     if cfg.world_weight:
         per = per + cfg.world_weight * world_direction_loss(j @ R.transpose(1, 2), b.world, b.conf, cfg.world_scale)
     return per

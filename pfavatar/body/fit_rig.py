@@ -53,7 +53,7 @@ def _left(name: str) -> str:
     return mirrored_name(name) if name.startswith("r_") else name
 
 
-def gm(r2: torch.Tensor, scale: float) -> torch.Tensor:
+def gm(r2: torch.Tensor, scale: float | torch.Tensor) -> torch.Tensor:
     """Geman-McClure of squared residuals r2, scaled so it behaves like r2 near zero."""
     s2 = scale * scale
     return r2 * s2 / (r2 + s2)

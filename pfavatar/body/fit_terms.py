@@ -61,8 +61,8 @@ def ray_frame_to_camera(direction: np.ndarray, pixel: tuple[float, float], f: fl
     return (np.eye(3) + V + V @ V / (1.0 + c)) @ np.asarray(direction, dtype=np.float64)
 
 
-def direction_loss(fit: torch.Tensor, target: torch.Tensor, scale: float) -> torch.Tensor:
-    """(B,) robust chord between unit directions (B, 3); 0 for a row without a target (all zero)."""
+def direction_loss(fit: torch.Tensor, target: torch.Tensor, scale: float | torch.Tensor) -> torch.Tensor:
+    """(B,) robust chord between unit directions (B, 3), at a scale per row or for all; 0 for a row without a target (all zero)."""
     r2 = (torch.nn.functional.normalize(fit, dim=-1) - target).square().sum(-1)
     return gm(r2, scale) * (target.abs().sum(-1) > 0)
 

@@ -213,7 +213,6 @@ def test_a_head_left_far_from_its_detected_face_is_refitted(album):
     album_photos = [close_up] + others
     kept = fit_album(model, dict(true.shape), true.canonical_pose, album_photos, replace(FAST, face_refit_deg=180.0)).photos
     refit = fit_album(model, dict(true.shape), true.canonical_pose, album_photos, FAST).photos
-    print(kept[0].facing, refit[0].facing)
     off = kept[0].facing["face_direction_off_deg"]
     assert off > FAST.face_refit_deg and "face_refit_from_deg" not in kept[0].facing
     assert refit[0].facing["face_refit_from_deg"] == pytest.approx(off, abs=0.2)
