@@ -8,7 +8,7 @@ subjects:
     class_word: woman               # the class noun in captions and prior prompts
     attributes: []                  # extra caption words, e.g. ["red jacket", "long black hair"]
     profile: demo                   # a profile below: small, fast settings
-    height_m: 0.0                   # the person's stature in metres (absolute size cannot be seen in photos); lands in bodyfit.height_m, the body fit holds it. 0 = unknown
+    height_m: 1.61                  # the person's stature in metres, as its owner types it (photos show absolute size only through the cameras' heights, to 5-10 %); lands in bodyfit.height_m, the body fit holds it. 0 = unknown
     overrides: {}                   # per-stage overrides for this subject, e.g. {pose: {min_visibility: 0.6}}
   # The synth5 benchmark set: five synthetic subjects that differ in gender, age, weight, height,
   # outfit pattern, framing mix and occluders (everything else is drawn from the album name).
@@ -326,7 +326,8 @@ bodyfit:                    # the album body fit (rule bodyfit -> bodyfit/<subje
   source: fitted        # fitted | ground_truth (a synthetic album's true poses, cameras and shape: the oracle; refused for real albums)
   height_m: 0.0         # the person's stature, crown to sole (m), held by the fit while the rest of the shape is fitted; 0 = unknown. Usually set as subjects.<s>.height_m
   given: nothing        # nothing | stature | shape: what a synthetic album's ground truth gives a fitted run (its stature to the cm, or its whole body shape); refused for real albums
-  unknown_stature: fitted  # fitted | typical: without height_m the fit may move the stature from the typical adult of the class word's (it stays within millimetres), or holds it there
+  unknown_stature: cameras  # cameras | typical | fitted: without height_m, read the stature off how high the fitted cameras stand (a phone is held near camera_height_m whoever it photographs) and fit again holding it; or hold the typical adult's of the class word; or let the fit move it from there (it stays within millimetres)
+  stature_prior_sd: 0.1  # spread of log stature around the typical adult that the cameras' estimate is weighed against (calibration albums cal_1-24: 4.4 % rms error against 12.3 % for the typical adult)
   fov_deg: 50.0         # vertical field of view assumed for the photos (degrees)
   yaw_starts: 4         # facing hypotheses tried per photo
   mirror_hypotheses: true  # also try each photo's keypoints with left and right swapped (detectors often swap them on back views)
@@ -357,7 +358,7 @@ bodyfit:                    # the album body fit (rule bodyfit -> bodyfit/<subje
   mask_resolution: 256  # longer side at which masks are compared (px)
   robust_scale: 0.3     # Geman-McClure scale of keypoint residuals (x the person's 2D size)
   roll_weight: 0.0      # each camera's roll against the body's vertical, squared sine: phones are held level and the person stands, while keypoints leave the sideways lean free where the spine bends (0 = off)
-  camera_height_m: 1.35 # the camera-height prior's centre: a hand-held camera's height above the ground (m)
+  camera_height_m: 1.35 # a hand-held camera's height above the ground (m): the centre of the camera-height prior, and what the cameras' stature estimate scales them to
   camera_height_sd: 0.2 # its spread (m)
   camera_height_weight: 0.0  # weight of each camera's squared z-score of height above the body's ground, in photos showing neither ankle and no face close-up: there it sets the pitch the keypoints hardly see (0 = off)
   close_up_shoulders: false  # fit a face close-up to the detector's neck and shoulders too (false: they only place its start; its face keypoints, face box and mask fit it, since the detector draws a cut-off body's shoulders 8-15 cm in)

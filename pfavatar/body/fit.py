@@ -31,11 +31,13 @@ Cameras use the photo's focal length when known (EXIF), else `fov_deg`. Keypoint
 camera's pitch in a photo cut off at the knees or the waist (the body leaning toward the camera
 projects alike), nor its roll where the spine can bend sideways, so priors of a hand-held camera
 may hold it at a typical height above the body's ground there, and level. Absolute size is not
-observable (a taller body farther away projects the same), so the shape starts from, and is
-pulled towards, a typical adult of the subject's class word (`BodyModel.typical_shape`) over
-any shape the user configured; a given `height_m` holds its stature (`unknown_stature: typical`
-holds the typical adult's instead: a free fit stays within millimetres of it anyway, while the
-hold's penalty changes the path the rest of the fit takes). Shape steps are taken in metres of
+observable in a photo (a taller body farther away projects the same), so the shape starts from,
+and is pulled towards, a typical adult of the subject's class word (`BodyModel.typical_shape`)
+over any shape the user configured; a given `height_m` holds its stature. Without one, the
+album's cameras give it: fitted at the typical adult's stature, a tall person's cameras stand
+low against the body, and phones are held at about the same height whoever they photograph, so
+the album is fitted again holding the stature that puts them there (`unknown_stature: cameras`;
+`typical` holds the typical adult's, and a free fit stays within millimetres of it). Shape steps are taken in metres of
 mean vertex motion, since the parameters differ a hundredfold in effect.
 """
 
@@ -43,7 +45,7 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Annotated, Literal
 
 import cv2
@@ -63,7 +65,7 @@ from pfavatar.body.fit_terms import (Silhouettes, direction_loss, iou, keypoint_
                                      world_direction_loss)
 from pfavatar.body.girth import GirthView, fit_girth
 from pfavatar.body.model import Body, BodyModel, CanonicalPose
-from pfavatar.body.stature import hold_stature, stature_record
+from pfavatar.body.stature import hold_stature, stature_from_cameras, stature_record
 from pfavatar.body.world import FRONT, UP
 from pfavatar.config import Count, Fraction, NonNegative, NonNegativeInt, Positive
 from pfavatar.pose.openpose import HIPS
@@ -89,7 +91,8 @@ class FitConfig:
     source: Literal["fitted", "ground_truth", "ground_truth_placement", "ground_truth_articulation"] = "fitted"  # ground_truth: a synthetic album's true poses/cameras/shape (the oracle); ground_truth_placement / _articulation: the fit with each photo's camera-to-pelvis placement / joint rotations from the truth (`pfavatar.synth.truth_parts`)
     height_m: Annotated[float, Interval(ge=0, le=2.6)] = 0.0  # the person's stature, crown to sole (m), held by the fit; 0 = unknown (see unknown_stature). Set by subjects.<s>.height_m
     given: Literal["nothing", "stature", "shape"] = "nothing"  # what a synthetic album's ground truth gives a fitted run: its stature as typed (to the cm), or its whole body shape
-    unknown_stature: Literal["typical", "fitted"] = "fitted"  # without height_m: let the fit move the stature from the typical adult's (it stays within millimetres), or hold it there
+    unknown_stature: Literal["cameras", "typical", "fitted"] = "cameras"  # without height_m: cameras = fit at the typical adult's stature, read the stature off how high the fitted cameras stand (a phone is held near camera_height_m whoever it photographs; `pfavatar.body.stature.stature_from_cameras`) and fit again holding it; typical = hold the typical adult's; fitted = let the fit move it from there (it stays within millimetres)
+    stature_prior_sd: Positive = 0.1  # spread of log stature around the typical adult that the cameras' estimate is weighed against (on the calibration albums cal_1-24 the estimate's error was least at 0.1: 4.4 % rms against 12.3 % for the typical adult)
     fov_deg: Annotated[float, Interval(gt=5, lt=150)] = 50.0  # vertical field of view assumed when a photo gives no focal length (degrees)
     yaw_starts: Count = 4  # facing hypotheses per photo (evenly spaced)
     mirror_hypotheses: bool = True  # also try each photo's keypoints with left and right swapped (detectors often swap them on back views)
@@ -192,7 +195,27 @@ def _zeros(*size: int) -> torch.Tensor:
 def fit_album(model: BodyModel, shape: dict[str, float], canonical: CanonicalPose, photos: list[PhotoInput],
               cfg: FitConfig, class_word: str = "") -> AlbumFit:
     """Fit the shared shape and every photo's pose and camera. The fit starts from, and its
-    prior is centred on, `shape` over the model's typical adult of `class_word`."""
+    prior is centred on, `shape` over the model's typical adult of `class_word`; an unknown
+    stature is read off the first fit's cameras and the album fitted again holding it
+    (`unknown_stature: cameras`)."""
+    if cfg.height_m or cfg.unknown_stature != "cameras" or not (cfg.fit_shape and cfg.refine_rounds):
+        return _fit_once(model, shape, canonical, photos, replace(cfg, unknown_stature="fitted") if cfg.unknown_stature == "cameras" else cfg, class_word)
+    first = _fit_once(model, shape, canonical, photos, replace(cfg, unknown_stature="fitted"), class_word)
+    heights = [float(fit.camera.center[1]) for fit in first.photos if fit.used and not fit.facing.get("close_up")]
+    estimate = stature_from_cameras(first.body.stature, heights, cfg.camera_height_m, cfg.camera_height_sd, cfg.stature_prior_sd)
+    if estimate is None:
+        log.info("stature: %d photos show a camera's height, too few to read it off: the fitted %.3f m stays", len(heights), first.body.stature)
+        return first
+    log.info("stature from %d cameras' heights: %.3f m (alone %.3f m, weight %.2f against the typical %.3f m); fitting again holding it",
+             estimate["photos"], estimate["value_m"], estimate["cameras_m"], estimate["weight"], first.body.stature)
+    second = _fit_once(model, shape, canonical, photos, replace(cfg, height_m=estimate["value_m"], unknown_stature="fitted"), class_word)
+    second.stature = {**stature_record(second.body, 0.0), "source": "cameras", "cameras": estimate}
+    return second
+
+
+def _fit_once(model: BodyModel, shape: dict[str, float], canonical: CanonicalPose, photos: list[PhotoInput],
+              cfg: FitConfig, class_word: str) -> AlbumFit:
+    """One fit of the whole album (`fit_album`), its stature given, held or free."""
     body = model.build({**model.typical_shape(class_word), **shape}, canonical)
     if cfg.height_m:
         body = hold_stature(model, body, cfg.height_m)

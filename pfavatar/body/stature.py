@@ -1,9 +1,14 @@
-"""A body's stature held at a given height: a person knows their height, and absolute size
-cannot be seen in photos (a taller body farther away projects the same)."""
+"""A body's stature held at a given height, or read off an album's cameras. A person knows their
+height; the photos alone cannot show absolute size (a taller body farther away projects the
+same), but the cameras that took them can: phones are held at about the same height whoever
+they photograph."""
 
 from __future__ import annotations
 
 import logging
+import math
+
+import numpy as np
 
 from pfavatar.body.model import Body, BodyModel
 
@@ -38,6 +43,26 @@ def hold_stature(model: BodyModel, body: Body, height_m: float, tolerance: float
     return best
 
 
+def stature_from_cameras(stature_m: float, camera_heights: list[float], camera_height_m: float, camera_height_sd: float,
+                         prior_sd: float, min_photos: int = 3) -> dict | None:
+    """The stature an album's cameras imply, weighed against the typical adult's, or None with
+    fewer than `min_photos` cameras. A body fitted at `stature_m` sees its cameras at
+    `camera_heights` above its ground; a phone is held near `camera_height_m` (spread
+    `camera_height_sd`) whoever it photographs, so the ratio of the two scales the body. In log
+    stature: the cameras' estimate, its standard error from their own scatter (at least the
+    prior's spread per camera), and the typical adult at `prior_sd`, combined by their
+    precisions. A face close-up is taken at the face, whatever the stature: leave it out."""
+    h = np.log(np.asarray(camera_heights, dtype=np.float64))
+    if len(h) < min_photos or not np.isfinite(h).all():
+        return None
+    spread = max(float(h.std(ddof=1)), camera_height_sd / camera_height_m)
+    cameras = math.log(stature_m) + math.log(camera_height_m) - math.log(float(np.exp(h).mean()))
+    weight = prior_sd**2 / (prior_sd**2 + spread**2 / len(h))
+    return {"value_m": round(math.exp(weight * cameras + (1 - weight) * math.log(stature_m)), 4),
+            "cameras_m": round(math.exp(cameras), 4), "weight": round(weight, 3), "photos": len(h),
+            "typical_m": round(stature_m, 4)}
+
+
 def stature_record(body: Body, height_m: float, held_m: float = 0.0, shape_given: bool = False) -> dict:
     """fit.json's `stature` block: the body's stature and where it came from: given (`height_m`),
     the given body shape's (`shape_given`), held at the class's typical adult (`held_m` without
@@ -53,7 +78,11 @@ def stature_line(record: dict, subject: str = "<subject>") -> str:
     if not record:
         return "body stature: not recorded"
     source = record.get("source")
-    if source == "given":
+    if source == "cameras":
+        cam = record["cameras"]
+        how = (f"read off the height of {cam['photos']} photos' cameras (no height given; set subjects.{subject}.height_m "
+               "if you know it)")
+    elif source == "given":
         how = f"the given height ({record['given_m']:.2f} m)"
     else:
         how = {"shape": "the given body shape's", "ground_truth": "the synthetic album's truth",

@@ -6,14 +6,14 @@ import numpy as np
 import pytest
 
 from pfavatar.body.anny_model import AnnyModel
-from pfavatar.body.camera import Camera
+from pfavatar.body.camera import Camera, look_at
 from pfavatar.body.album_fit import PhotoInput
 from pfavatar.body.fit import FitConfig, fit_album
 from pfavatar.body.fit_terms import silhouette
 from pfavatar.body.skeleton import project_keypoints
 from pfavatar.evaluate.fit_accuracy import photo_errors, shape_vertex_error_mm
 
-FAST = FitConfig(global_iters=40, pose_iters=100, refine_iters=60, refine_rounds=1)
+FAST = FitConfig(global_iters=40, pose_iters=100, refine_iters=60, refine_rounds=1, unknown_stature="fitted")
 
 
 def album(model: AnnyModel, shape: dict):
@@ -120,6 +120,37 @@ def test_an_unknown_stature_is_held_at_the_typical_adults():
     assert (held.stature["source"], free.stature["source"]) == ("typical", "fitted")
 
 
+def test_an_unknown_stature_is_read_off_the_cameras_heights():
+    """A tall woman photographed, as phones are, from 1.2-1.5 m: fitted at the typical woman's
+    stature her cameras stand too low against the body, so the stature they imply is hers; the
+    second fit holds it, and the record says how it was found."""
+    from pfavatar.body.stature import stature_from_cameras
+
+    model = AnnyModel()
+    true = model.build({**model.typical_shape("woman"), "height": 0.7})
+    poses = [true.make_pose({"l_shoulder": [0, 0, -0.5], "r_hip": [-0.3, 0, 0]}), true.make_pose({"r_shoulder": [0, 0, 0.4]}),
+             true.make_pose({"l_elbow": [0, -0.7, 0], "pelvis": [0, 0.5, 0]}), true.make_pose({"l_knee": [0.5, 0, 0], "l_hip": [-0.3, 0, 0]})]
+    photos = []
+    for i, (pose, az, h) in enumerate(zip(poses, (10, 70, -35, 150), (1.2, 1.5, 1.3, 1.4))):
+        eye = (3.6 * np.sin(np.radians(az)), h, 3.6 * np.cos(np.radians(az)))
+        cam = Camera.from_fov(50, 192, 256, look_at(eye, (0, 0.5 * true.stature, 0)))
+        kp = project_keypoints(true, cam, true.pose(pose)).body
+        photos.append(PhotoInput(f"p{i}", np.asarray(kp, np.float64), 192, 256, silhouette(true, pose, cam).astype(np.float32)))
+    cfg = replace(FAST, unknown_stature="cameras")
+    typical = model.build(model.typical_shape("woman"), true.canonical_pose).stature
+    fit = fit_album(model, {}, true.canonical_pose, photos, cfg, class_word="woman")
+    assert true.stature - typical > 0.3, (true.stature, typical)
+    assert abs(fit.body.stature - true.stature) < 0.4 * (true.stature - typical), (fit.body.stature, true.stature, typical)
+    rec = fit.stature
+    assert rec["source"] == "cameras" and rec["given_m"] is None and rec["cameras"]["photos"] == 4
+    assert abs(rec["value_m"] - rec["cameras"]["value_m"]) < 0.005 and abs(rec["cameras"]["typical_m"] - typical) < 0.01
+    assert rec["cameras"]["typical_m"] < rec["value_m"] <= rec["cameras"]["cameras_m"]  # weighed against the typical adult
+    assert stature_from_cameras(1.62, [1.1, 1.2], 1.35, 0.2, 0.1) is None  # two cameras are too few to tell
+    tight = stature_from_cameras(1.62, [1.15, 1.15, 1.16, 1.14], 1.35, 0.2, 0.1)
+    loose = stature_from_cameras(1.62, [0.8, 1.5, 0.9, 1.4], 1.35, 0.2, 0.1)
+    assert tight["weight"] > loose["weight"] and tight["cameras_m"] > 1.62 * 1.35 / 1.16
+
+
 def test_the_record_and_the_summary_say_where_the_stature_came_from(scene):
     """A body shape given whole (the gt_body track) is recorded as the shape's stature, not as
     fitted; the summary's line for a stature nobody gave says how to give it."""
@@ -131,14 +162,16 @@ def test_the_record_and_the_summary_say_where_the_stature_came_from(scene):
     assert shaped.stature["source"] == "shape" and abs(shaped.stature["value_m"] - true.stature) < 1e-3
     typical = fit_album(model, {}, true.canonical_pose, photos, quick, class_word="woman")
     assert typical.stature["source"] == "fitted"  # nothing given: the typical adult's shape, held
-    lines = {src: stature_line({"value_m": 1.62, "given_m": 1.62 if src == "given" else None, "source": src}, "ann")
-             for src in ("given", "shape", "ground_truth", "typical", "fitted")}
+    lines = {src: stature_line({"value_m": 1.62, "given_m": 1.62 if src == "given" else None, "source": src,
+                                "cameras": {"photos": 7}}, "ann")
+             for src in ("given", "shape", "ground_truth", "typical", "fitted", "cameras")}
     assert lines["given"] == "body stature 1.62 m: the given height (1.62 m)"
-    for src in ("typical", "fitted"):
+    assert "7 photos' cameras" in lines["cameras"]
+    for src in ("typical", "fitted", "cameras"):
         assert "no height given" in lines[src] and "subjects.ann.height_m" in lines[src], lines[src]
     for src in ("given", "shape", "ground_truth"):
         assert "height_m" not in lines[src], lines[src]
-    assert len(set(lines.values())) == 5
+    assert len(set(lines.values())) == 6
     assert stature_line({}) == "body stature: not recorded"
 
 
