@@ -326,7 +326,7 @@ bodyfit:                    # the album body fit (rule bodyfit -> bodyfit/<subje
   source: fitted        # fitted | ground_truth (a synthetic album's true poses, cameras and shape: the oracle; refused for real albums)
   height_m: 0.0         # the person's stature, crown to sole (m), held by the fit while the rest of the shape is fitted; 0 = unknown. Usually set as subjects.<s>.height_m
   given: nothing        # nothing | stature | shape: what a synthetic album's ground truth gives a fitted run (its stature to the cm, or its whole body shape); refused for real albums
-  unknown_stature: cameras  # cameras | typical | fitted: without height_m, read the stature off how high the fitted cameras stand (a phone is held near camera_height_m whoever it photographs) and fit again holding it; or hold the typical adult's of the class word; or let the fit move it from there (it stays within millimetres)
+  unknown_stature: cameras  # cameras | typical | fitted: without height_m, read the stature off how high the fitted cameras stand (a phone held by someone else is near camera_height_m whoever it photographs; a mirror selfie's, at the chest, is not: for a selfie album give height_m or use typical) and fit again holding it; or hold the typical adult's of the class word; or let the fit move it from there (it stays within millimetres)
   stature_prior_sd: 0.1  # spread of log stature around the typical adult that the cameras' estimate is weighed against (calibration albums cal_1-24: 4.4 % rms error against 12.3 % for the typical adult)
   fov_deg: 50.0         # vertical field of view assumed for the photos (degrees)
   yaw_starts: 4         # facing hypotheses tried per photo

@@ -1,7 +1,7 @@
 """A body's stature held at a given height, or read off an album's cameras. A person knows their
 height; the photos alone cannot show absolute size (a taller body farther away projects the
-same), but the cameras that took them can: phones are held at about the same height whoever
-they photograph."""
+same), but the cameras that took them can: someone else's phone is held at about the same height
+whoever it photographs (a mirror selfie's is not: it follows the person's own chest)."""
 
 from __future__ import annotations
 

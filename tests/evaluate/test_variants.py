@@ -61,7 +61,8 @@ def test_tables_demo_dry_run_shares_upstream_stages(tmp_path):
     assert all(stats[r] == 1 for r in once), stats
     assert stats["priors"] == 2  # the ControlNet prior set and DreamBooth's class-prompt set
     assert stats["controlbooth_variant"] == 2 and stats["evaluate_samples_variant"] == 2  # no_head_data, dreambooth
-    # 6 ablations change BoothAvatar; the height and gt_body tracks refit the body (blind is the default run)
-    assert stats["boothavatar_variant"] == stats["avatar_variant"] == stats["evaluate_avatar_variant"] == 6 + 2
+    # 6 ablations change BoothAvatar; the three tracks refit the body (the demo types its height, so
+    # even blind, which forgets it, is not the default run)
+    assert stats["boothavatar_variant"] == stats["avatar_variant"] == stats["evaluate_avatar_variant"] == 6 + 3
     assert stats["variant"] == 7 + 3
-    assert stats["bodyfit_variant"] == 2
+    assert stats["bodyfit_variant"] == 3
