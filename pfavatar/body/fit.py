@@ -65,7 +65,7 @@ from pfavatar.body.fit_terms import (Silhouettes, direction_loss, iou, keypoint_
                                      world_direction_loss)
 from pfavatar.body.girth import GirthView, fit_girth
 from pfavatar.body.model import Body, BodyModel, CanonicalPose
-from pfavatar.body.stature import hold_stature, stature_from_cameras, stature_record
+from pfavatar.body.stature import doubts_given, hold_stature, stature_from_cameras, stature_record
 from pfavatar.body.world import FRONT, UP
 from pfavatar.config import Count, Fraction, NonNegative, NonNegativeInt, Positive
 from pfavatar.pose.openpose import HIPS
@@ -197,20 +197,34 @@ def fit_album(model: BodyModel, shape: dict[str, float], canonical: CanonicalPos
     """Fit the shared shape and every photo's pose and camera. The fit starts from, and its
     prior is centred on, `shape` over the model's typical adult of `class_word`; an unknown
     stature is read off the first fit's cameras and the album fitted again holding it
-    (`unknown_stature: cameras`)."""
-    if cfg.height_m or cfg.unknown_stature != "cameras" or not (cfg.fit_shape and cfg.refine_rounds):
+    (`unknown_stature: cameras`), and a given one is checked against them."""
+    if cfg.height_m:
+        fit = _fit_once(model, shape, canonical, photos, cfg, class_word)
+        estimate = _cameras_stature(fit, cfg)
+        if estimate is not None:
+            fit.stature["cameras"] = estimate
+            if doubts_given(fit.stature):
+                log.warning("the given height %.2f m is far from the %.2f m that %d photos' camera heights imply: check it "
+                            "(a typo, or photos taken from unusual heights)", cfg.height_m, estimate["cameras_m"], estimate["photos"])
+        return fit
+    if cfg.unknown_stature != "cameras" or not (cfg.fit_shape and cfg.refine_rounds):
         return _fit_once(model, shape, canonical, photos, replace(cfg, unknown_stature="fitted") if cfg.unknown_stature == "cameras" else cfg, class_word)
     first = _fit_once(model, shape, canonical, photos, replace(cfg, unknown_stature="fitted"), class_word)
-    heights = [float(fit.camera.center[1]) for fit in first.photos if fit.used and not fit.facing.get("close_up")]
-    estimate = stature_from_cameras(first.body.stature, heights, cfg.camera_height_m, cfg.camera_height_sd, cfg.stature_prior_sd)
+    estimate = _cameras_stature(first, cfg)
     if estimate is None:
-        log.info("stature: %d photos show a camera's height, too few to read it off: the fitted %.3f m stays", len(heights), first.body.stature)
+        log.info("stature: too few photos show a camera's height to read it off: the fitted %.3f m stays", first.body.stature)
         return first
     log.info("stature from %d cameras' heights: %.3f m (alone %.3f m, weight %.2f against the typical %.3f m); fitting again holding it",
              estimate["photos"], estimate["value_m"], estimate["cameras_m"], estimate["weight"], first.body.stature)
     second = _fit_once(model, shape, canonical, photos, replace(cfg, height_m=estimate["value_m"], unknown_stature="fitted"), class_word)
     second.stature = {**stature_record(second.body, 0.0), "source": "cameras", "cameras": estimate}
     return second
+
+
+def _cameras_stature(fit: AlbumFit, cfg: FitConfig) -> dict | None:
+    """`stature_from_cameras` for a fit: its used photos' cameras, face close-ups aside."""
+    heights = [float(f.camera.center[1]) for f in fit.photos if f.used and not f.facing.get("close_up")]
+    return stature_from_cameras(fit.body.stature, heights, cfg.camera_height_m, cfg.camera_height_sd, cfg.stature_prior_sd)
 
 
 def _fit_once(model: BodyModel, shape: dict[str, float], canonical: CanonicalPose, photos: list[PhotoInput],

@@ -14,6 +14,8 @@ from pfavatar.body.model import Body, BodyModel
 
 log = logging.getLogger(__name__)
 
+GIVEN_DOUBT = 0.3  # a given stature this far (as a fraction) from the cameras' own estimate is called into doubt
+
 
 def hold_stature(model: BodyModel, body: Body, height_m: float, tolerance: float = 0.001, iters: int = 8) -> Body:
     """`body` with its stature parameter solved (secant steps inside the parameter's range) so
@@ -63,6 +65,14 @@ def stature_from_cameras(stature_m: float, camera_heights: list[float], camera_h
             "typical_m": round(stature_m, 4)}
 
 
+def doubts_given(record: dict, factor: float = GIVEN_DOUBT) -> bool:
+    """Whether a given stature (`record`: fit.json's `stature`, with the cameras' estimate) is
+    more than `factor` off the stature the cameras alone imply: beyond their scatter on the
+    synthetic albums (at most 24 % there), so most likely a typo."""
+    implied = (record.get("cameras") or {}).get("cameras_m")
+    return bool(record.get("given_m") and implied) and abs(math.log(implied / record["given_m"])) > math.log(1 + factor)
+
+
 def stature_record(body: Body, height_m: float, held_m: float = 0.0, shape_given: bool = False) -> dict:
     """fit.json's `stature` block: the body's stature and where it came from: given (`height_m`),
     the given body shape's (`shape_given`), held at the class's typical adult (`held_m` without
@@ -84,6 +94,9 @@ def stature_line(record: dict, subject: str = "<subject>") -> str:
                "if you know it)")
     elif source == "given":
         how = f"the given height ({record['given_m']:.2f} m)"
+        if doubts_given(record):
+            how += (f"; the height of {record['cameras']['photos']} photos' cameras implies {record['cameras']['cameras_m']:.2f} m: "
+                    f"check subjects.{subject}.height_m")
     else:
         how = {"shape": "the given body shape's", "ground_truth": "the synthetic album's truth",
                "typical": f"held at the typical adult's (no height given; set subjects.{subject}.height_m)",

@@ -99,7 +99,7 @@ def test_given_stature_is_held_while_the_shape_is_fitted(scene):
     start = model.build(model.typical_shape("woman"), true.canonical_pose).shape
     moved = [n for n in given.body.shape if n != "height" and abs(given.body.shape[n] - start.get(n, 0.5)) > 1e-3]
     assert moved, "only the stature parameter changed: the shape was not fitted"
-    assert given.stature == {"value_m": round(given.body.stature, 4), "given_m": round(true.stature, 2), "source": "given"}
+    assert {k: given.stature[k] for k in ("value_m", "given_m", "source")} == {"value_m": round(given.body.stature, 4), "given_m": round(true.stature, 2), "source": "given"}
     assert blind.stature["source"] == "fitted" and blind.stature["given_m"] is None
     assert shape_vertex_error_mm(given.body, true) < shape_vertex_error_mm(blind.body, true)
 
@@ -123,8 +123,9 @@ def test_an_unknown_stature_is_held_at_the_typical_adults():
 def test_an_unknown_stature_is_read_off_the_cameras_heights():
     """A tall woman photographed, as phones are, from 1.2-1.5 m: fitted at the typical woman's
     stature her cameras stand too low against the body, so the stature they imply is hers; the
-    second fit holds it, and the record says how it was found."""
-    from pfavatar.body.stature import stature_from_cameras
+    second fit holds it, and the record says how it was found. A height given far from what the
+    cameras imply is called into doubt."""
+    from pfavatar.body.stature import doubts_given, stature_from_cameras, stature_line
 
     model = AnnyModel()
     true = model.build({**model.typical_shape("woman"), "height": 0.7})
@@ -146,6 +147,11 @@ def test_an_unknown_stature_is_read_off_the_cameras_heights():
     assert abs(rec["value_m"] - rec["cameras"]["value_m"]) < 0.005 and abs(rec["cameras"]["typical_m"] - typical) < 0.01
     assert rec["cameras"]["typical_m"] < rec["value_m"] <= rec["cameras"]["cameras_m"]  # weighed against the typical adult
     assert stature_from_cameras(1.62, [1.1, 1.2], 1.35, 0.2, 0.1) is None  # two cameras are too few to tell
+    # a given height is checked against the cameras: a typo is called into doubt, the truth is not
+    typo = fit_album(model, {}, true.canonical_pose, photos, replace(cfg, height_m=1.4), class_word="woman").stature
+    right = fit_album(model, {}, true.canonical_pose, photos, replace(cfg, height_m=round(true.stature, 2)), class_word="woman").stature
+    assert typo["source"] == right["source"] == "given" and doubts_given(typo) and not doubts_given(right), (typo, right)
+    assert "check subjects.ann.height_m" in stature_line(typo, "ann") and "check" not in stature_line(right, "ann")
     tight = stature_from_cameras(1.62, [1.15, 1.15, 1.16, 1.14], 1.35, 0.2, 0.1)
     loose = stature_from_cameras(1.62, [0.8, 1.5, 0.9, 1.4], 1.35, 0.2, 0.1)
     assert tight["weight"] > loose["weight"] and tight["cameras_m"] > 1.62 * 1.35 / 1.16
