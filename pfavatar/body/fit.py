@@ -198,25 +198,24 @@ def fit_album(model: BodyModel, shape: dict[str, float], canonical: CanonicalPos
     prior is centred on, `shape` over the model's typical adult of `class_word`; an unknown
     stature is read off the first fit's cameras and the album fitted again holding it
     (`unknown_stature: cameras`), and a given one is checked against them."""
+    first = _fit_once(model, shape, canonical, photos, cfg, class_word)
     if cfg.height_m:
-        fit = _fit_once(model, shape, canonical, photos, cfg, class_word)
-        estimate = _cameras_stature(fit, cfg)
+        estimate = _cameras_stature(first, cfg)
         if estimate is not None:
-            fit.stature["cameras"] = estimate
-            if doubts_given(fit.stature):
+            first.stature["cameras"] = estimate
+            if doubts_given(first.stature):
                 log.warning("the given height %.2f m is far from the %.2f m that %d photos' camera heights imply: check it "
                             "(a typo, or photos taken from unusual heights)", cfg.height_m, estimate["cameras_m"], estimate["photos"])
-        return fit
+        return first
     if cfg.unknown_stature != "cameras" or not (cfg.fit_shape and cfg.refine_rounds):
-        return _fit_once(model, shape, canonical, photos, replace(cfg, unknown_stature="fitted") if cfg.unknown_stature == "cameras" else cfg, class_word)
-    first = _fit_once(model, shape, canonical, photos, replace(cfg, unknown_stature="fitted"), class_word)
+        return first
     estimate = _cameras_stature(first, cfg)
     if estimate is None:
         log.info("stature: too few photos show a camera's height to read it off: the fitted %.3f m stays", first.body.stature)
         return first
     log.info("stature from %d cameras' heights: %.3f m (alone %.3f m, weight %.2f against the typical %.3f m); fitting again holding it",
              estimate["photos"], estimate["value_m"], estimate["cameras_m"], estimate["weight"], first.body.stature)
-    second = _fit_once(model, shape, canonical, photos, replace(cfg, height_m=estimate["value_m"], unknown_stature="fitted"), class_word)
+    second = _fit_once(model, shape, canonical, photos, replace(cfg, height_m=estimate["value_m"]), class_word)
     second.stature = {**stature_record(second.body, 0.0), "source": "cameras", "cameras": estimate}
     return second
 
@@ -229,7 +228,8 @@ def _cameras_stature(fit: AlbumFit, cfg: FitConfig) -> dict | None:
 
 def _fit_once(model: BodyModel, shape: dict[str, float], canonical: CanonicalPose, photos: list[PhotoInput],
               cfg: FitConfig, class_word: str) -> AlbumFit:
-    """One fit of the whole album (`fit_album`), its stature given, held or free."""
+    """One fit of the whole album (`fit_album`), its stature given, held (`unknown_stature:
+    typical`) or free (any other)."""
     body = model.build({**model.typical_shape(class_word), **shape}, canonical)
     if cfg.height_m:
         body = hold_stature(model, body, cfg.height_m)
