@@ -149,7 +149,7 @@ segment:
   dominance_ratio: 0.6      # second person / largest person area above this = no dominant one (rejected)
   min_detection_confidence: 0.5  # MediaPipe person/face detection confidence
   feather_px: 0             # blur radius of the mask edge in the masked RGBA image
-  refine: none              # none | grabcut: snap the segmenter's uncertain mask border to the photo's edges (on synth5: mask IoU against the true masks 0.926 -> 0.948, yet the avatars' GT views 0.05 dB worse, the demo's 0.39 dB; see README)
+  refine: none              # none | grabcut: snap the segmenter's uncertain mask border to the photo's edges (on synth5: mask IoU against the true masks 0.926 -> 0.948, yet the avatars' GT views 0.05 dB worse, the demo's 0.39 dB; see docs/method.md)
   refine_iterations: 3      # GrabCut iterations
   refine_grow: 0.006        # how far the refined mask may reach beyond the segmenter's (x the image's longer side; free growth took a wall of the outfit's colour)
 

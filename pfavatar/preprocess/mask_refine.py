@@ -6,7 +6,7 @@ term takes a background colour for the person's and the body fit's silhouette te
 GrabCut re-labels the mask's uncertain border by colour models of the person and of the
 background around it: pixels the segmenter is sure of stay as they are, the rest go to whichever
 colour model explains them better. On synth5 the masks came out closer to the true ones, the
-avatars did not (README), so the refinement is an option.
+avatars did not (docs/method.md), so the refinement is an option.
 """
 
 from __future__ import annotations

@@ -10,7 +10,7 @@ With `flip_test` (off by default) the detector also sees the photo mirrored, and
 detections, mapped back and matched left to right, are averaged: a standard test-time
 augmentation that takes part of the detector's noise away (the median keypoint error against
 the true keypoints fell 11-13 % on synthetic albums), though the body fit and the avatar built on
-it did not improve (README). Where the two disagree by more than `flip_max_disagreement` the
+it did not improve (docs/method.md). Where the two disagree by more than `flip_max_disagreement` the
 photo keeps its plain detection: one of the two lost the person, and an average of two
 different bodies is neither.
 
