@@ -21,14 +21,12 @@ import torch
 
 from pfavatar.body.camera import Camera
 from pfavatar.body.raster import rasterize
-
-# OpenPose-18 index of each keypoint's mirror image (left <-> right).
-MIRROR = (0, 1, 5, 6, 7, 2, 3, 4, 11, 12, 13, 8, 9, 10, 15, 14, 17, 16)
+from pfavatar.pose.openpose import FLIP_PERMUTATION
 
 
 def mirrored(keypoints: np.ndarray | torch.Tensor):
     """OpenPose-18 keypoints (..., 18, C) with left and right swapped."""
-    return keypoints[..., list(MIRROR), :]
+    return keypoints[..., list(FLIP_PERMUTATION), :]
 
 
 @dataclass

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 from pfavatar.body.camera import Camera
-from pfavatar.body.model import Body, Pose, PosedBody
+from pfavatar.body.model import Body, PosedBody
 from pfavatar.body.raster import rasterize
 from pfavatar.pose.openpose import draw_skeleton
 
@@ -82,7 +82,3 @@ def skeleton_map(body: Body, camera: Camera, posed: PosedBody | None = None, han
     sk = project_keypoints(body, camera, posed)
     hand_pair = (sk.hands[0], sk.hands[1]) if (hands and sk.hands is not None) else None
     return draw_skeleton(sk.body, camera.height, camera.width, hands=hand_pair), sk
-
-
-def posed_skeleton_map(body: Body, camera: Camera, pose: Pose, hands: bool = True):
-    return skeleton_map(body, camera, body.pose(pose), hands)

@@ -9,7 +9,7 @@
 - Azimuth 0 is a camera on +Z looking at the front of the body; azimuth 90 is on +X (the
   body's left side); elevation is positive above the target.
 
-Body models convert their native frames (Anny is Z-up) at their boundary with `to_world`.
+Body models convert their native frames (Anny is Z-up) at their boundary (`pfavatar.body.anny_model.ANNY_TO_WORLD`).
 """
 
 from __future__ import annotations
@@ -19,8 +19,3 @@ import numpy as np
 UP = np.array([0.0, 1.0, 0.0])
 FRONT = np.array([0.0, 0.0, 1.0])
 LEFT = np.array([1.0, 0.0, 0.0])
-
-
-def to_world(points: np.ndarray, rotation: np.ndarray) -> np.ndarray:
-    """Rotate (..., 3) points from a body model's native frame into the world frame."""
-    return np.asarray(points) @ np.asarray(rotation).T

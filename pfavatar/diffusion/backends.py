@@ -176,9 +176,6 @@ def check_resolution(resolution: int, comps: Components, key: str) -> None:
         raise ConfigError(f"{key}: {resolution} is not a multiple of {mult} (VAE and UNet downsampling)")
 
 
-SAMPLERS = ("euler_ancestral", "ddpm", "ddim", "dpmpp_2m")
-
-
 def make_sampler(name: str, scheduler_config):
     """An inference scheduler built from the base model's scheduler config."""
     from diffusers import DDIMScheduler, DDPMScheduler, DPMSolverMultistepScheduler, EulerAncestralDiscreteScheduler

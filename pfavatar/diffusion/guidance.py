@@ -85,13 +85,6 @@ class GuidanceModel:
         z = dist.sample(generator) if sample else dist.mean
         return z.float() * vae.config.scaling_factor
 
-    @torch.no_grad()
-    def decode_latents(self, latents: torch.Tensor) -> torch.Tensor:
-        vae = self.comps.vae
-        with autocast(self.device, self.dtype):
-            x = vae.decode(latents / vae.config.scaling_factor).sample
-        return ((x.float() + 1.0) / 2.0).clamp(0.0, 1.0)
-
     def add_noise(self, latents: torch.Tensor, noise: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
         return self.scheduler.add_noise(latents, noise, t)
 

@@ -23,7 +23,6 @@ network is given (the caller reports why: see `pfavatar.evaluate.models`).
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
@@ -192,8 +191,3 @@ def evaluate_views(
         mean[k] = None if any(v is None for v in values) else float(np.mean(values))
     puzzle = puzzle_protocol([over_white(r, a) for r, a in preds], gts, lpips) if views else {}
     return {"views": views, "mean": mean, "puzzle": puzzle}
-
-
-def finite_or_none(value: float | None) -> float | None:
-    """JSON-safe figure: None for a missing or non-finite value."""
-    return None if value is None or not math.isfinite(value) else float(value)
