@@ -53,9 +53,11 @@ def stature_from_cameras(stature_m: float, camera_heights: list[float], camera_h
     `camera_height_sd`) whoever it photographs, so the ratio of the two scales the body. In log
     stature: the cameras' estimate, its standard error from their own scatter (at least the
     prior's spread per camera), and the typical adult at `prior_sd`, combined by their
-    precisions. A face close-up is taken at the face, whatever the stature: leave it out."""
-    h = np.log(np.asarray(camera_heights, dtype=np.float64))
-    if len(h) < min_photos or not np.isfinite(h).all():
+    precisions. A face close-up is taken at the face, whatever the stature: leave it out. A camera
+    fitted at or below the body's ground (a failed fit) says nothing and is left out too."""
+    heights = np.asarray(camera_heights, dtype=np.float64)
+    h = np.log(heights[np.isfinite(heights) & (heights > 0)])
+    if len(h) < min_photos:
         return None
     spread = max(float(h.std(ddof=1)), camera_height_sd / camera_height_m)
     cameras = math.log(stature_m) + math.log(camera_height_m) - math.log(float(np.exp(h).mean()))

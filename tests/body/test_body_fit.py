@@ -147,6 +147,8 @@ def test_an_unknown_stature_is_read_off_the_cameras_heights():
     assert abs(rec["value_m"] - rec["cameras"]["value_m"]) < 0.005 and abs(rec["cameras"]["typical_m"] - typical) < 0.01
     assert rec["cameras"]["typical_m"] < rec["value_m"] <= rec["cameras"]["cameras_m"]  # weighed against the typical adult
     assert stature_from_cameras(1.62, [1.1, 1.2], 1.35, 0.2, 0.1) is None  # two cameras are too few to tell
+    assert stature_from_cameras(1.62, [1.1, 1.2, -0.3], 1.35, 0.2, 0.1) is None  # a camera below the ground is no camera
+    assert stature_from_cameras(1.62, [1.1, 1.2, 1.3, -0.3], 1.35, 0.2, 0.1) == stature_from_cameras(1.62, [1.1, 1.2, 1.3], 1.35, 0.2, 0.1)
     # a given height is checked against the cameras: a typo is called into doubt, the truth is not
     typo = fit_album(model, {}, true.canonical_pose, photos, replace(cfg, height_m=1.4), class_word="woman").stature
     right = fit_album(model, {}, true.canonical_pose, photos, replace(cfg, height_m=round(true.stature, 2)), class_word="woman").stature
