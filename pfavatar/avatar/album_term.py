@@ -10,8 +10,9 @@ haze), a surface-colour term: the field's colour at the exact canonical surface 
 each person pixel shows, which converges in a fraction of the steps ray rendering needs, and
 optionally a fill term on the surface no trained photo saw (`pfavatar.avatar.surface_fill`).
 
-Each photo's learned colour transform, camera and pose corrections (`PhotoParams`) sit between
-the field and that photo's pixels in both colour terms. `holdout` photos, those whose surface the
+Each photo's learned colour transform, key light, camera and pose corrections (`PhotoParams`) sit
+between the field and that photo's pixels in both colour terms; the light shades by the fitted
+body's normal each pixel shows (`PhotoSource.normal`). `holdout` photos, those whose surface the
 other photos see best, are kept out of every term: the avatar's prediction of them is its quality
 figure without ground truth (scored by the render stage, `pfavatar.evaluate.holdout`).
 """
@@ -110,6 +111,17 @@ def photo_votes(sources: list[PhotoSource], mode: str) -> np.ndarray:
     return area / max(area.mean(), 1e-12)
 
 
+NORMAL_SAMPLE = 2048  # body normals per photo that estimate its light's mean over the body
+
+
+def normal_sample(src: PhotoSource) -> np.ndarray:
+    """(NORMAL_SAMPLE, 3) of the body normals a photo's person pixels show (evenly spaced over them)."""
+    n = src.surface_normal
+    if not len(n):
+        return np.zeros((NORMAL_SAMPLE, 3), np.float32)
+    return n[np.linspace(0, len(n) - 1, NORMAL_SAMPLE).astype(int)].astype(np.float32)
+
+
 @dataclass
 class PhotoEntry:
     id: str
@@ -127,7 +139,8 @@ class AlbumTerm:
         self.entries, self.report, self.cfg = entries, report, cfg
         self.device = torch.device("cpu")  # where `loss` computes (the trainer sets its own); rays are drawn on the host
         centres = np.array([e.source.posed.mean(0) for e in entries]).reshape(-1, 3)
-        self.params = PhotoParams(len(entries), centres, cfg.appearance, cfg.refine, body, [e.pose for e in entries])
+        normals = np.array([normal_sample(e.source) for e in entries], np.float32).reshape(-1, NORMAL_SAMPLE, 3) if cfg.appearance.light else None
+        self.params = PhotoParams(len(entries), centres, cfg.appearance, cfg.refine, body, [e.pose for e in entries], normals)
         self.joint_names = body.joint_names if body is not None else []
         self.vote = torch.as_tensor(photo_votes([e.source for e in entries], cfg.photo_vote), dtype=torch.float32)
         self.fill = None
@@ -208,7 +221,7 @@ class AlbumTerm:
                                   for pool, n in pools if n > 0])
             parts.append(src.rays(idx, cfg.samples_per_ray, generator, warp=self.params.warp(i), pose=self.params.pose_warp(i)))
             photo.append(torch.full((len(idx),), i, dtype=torch.long))
-        batch = RayBatch(*(torch.cat([getattr(p, f) for p in parts]) for f in ("points", "valid", "deltas", "rgb", "label", "posed", "trusted")))
+        batch = RayBatch(*(torch.cat([getattr(p, f) for p in parts]) for f in ("points", "valid", "deltas", "rgb", "label", "posed", "trusted", "normal")))
         return batch, torch.cat(photo)
 
     def _colour(self, diff: torch.Tensor) -> torch.Tensor:
@@ -226,7 +239,7 @@ class AlbumTerm:
         (in its refined pose)."""
         n = max(1, self.cfg.surface_points_per_step // self.cfg.photos_per_step)
         refine = self.cfg.refine
-        pts, target, photo = [], [], []
+        pts, target, photo, normal = [], [], [], []
         for i in self._chosen(generator):
             src = self.entries[i].source
             if not len(src.surface_points):
@@ -239,10 +252,11 @@ class AlbumTerm:
             pts.append(sample.canonical)
             target.append(rgb)
             photo.append(torch.full((n,), i, dtype=torch.long))
+            normal.append(sample.normal)
         if not pts:
             return None
         dev, photo = self.device, torch.cat(photo)
-        colour = self.params.colour(photo.to(dev), field_fn(torch.cat(pts).to(dev))[1].float())
+        colour = self.params.colour(photo.to(dev), field_fn(torch.cat(pts).to(dev))[1].float(), normal=torch.cat(normal).to(dev))
         return self._voted(self._colour(colour - torch.cat(target).to(dev)), photo)
 
     def loss(self, field_fn, generator: torch.Generator) -> dict[str, torch.Tensor]:
@@ -263,7 +277,7 @@ class AlbumTerm:
             sigma = sigma.index_put(where, s.float())
             rgb = rgb.index_put(where, c.float())
         color, alpha = composite_rays(sigma.view(n, S), rgb.view(n, S, 3), b.deltas.to(dev))
-        color = self.params.colour(photo.to(dev), color, alpha)
+        color = self.params.colour(photo.to(dev), color, alpha, b.normal.to(dev))
         bg = torch.rand(1, 3, generator=generator).to(dev)
         person = b.label == PERSON
         coloured = person & b.trusted
@@ -296,8 +310,11 @@ class AlbumTerm:
         rows = []
         with torch.no_grad():
             M, bias = self.params.colour_matrices(), getattr(self.params, "colour_bias", None)
+            lights = self.params.lights() if self.cfg.appearance.light else None
             for i, e in enumerate(self.entries):
                 row = {"id": e.id, "colour_matrix": M[i].tolist(), "colour_bias": bias[i].tolist() if bias is not None else [0.0] * 3}
+                if self.cfg.appearance.light:
+                    row["light"] = lights[i]
                 if self.cfg.refine.enabled:
                     w2c, change = self.params.refined_w2c(i, e.source.camera)
                     row.update(w2c=w2c.tolist(), **change)

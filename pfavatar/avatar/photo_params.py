@@ -3,7 +3,12 @@
 Album photos are taken under different lights and white balances, while the avatar has one
 colour: each photo gets a small colour transform (per-channel gain + bias, or a 3x3 matrix +
 bias), applied to the rendered colour before it is compared with that photo, and held to the
-identity by a prior; the canonical avatar renders with the identity. The fitted camera of a
+identity by a prior; the canonical avatar renders with the identity. A key light falls across
+the body differently in every photo (a surface facing it is lit, one turned away is not), which
+a transform of the whole photo cannot undo: with `light`, each photo's rendered colour is also
+shaded by its own Lambert light on the fitted body's normals, relative to that light's mean over
+the photo's body, so the shading moves brightness within the photo but not its average (the
+transform's job); the avatar keeps the colour under the photos' mean light. The fitted camera of a
 photo is a few degrees off (a silhouette and keypoints pin a pose only so far); each photo gets
 a rigid correction (axis-angle rotation about the posed body's centre, and a translation), held
 to the fit by a prior. The correction moves the world the photo's camera sees: its refined
@@ -36,6 +41,8 @@ class AppearanceConfig:
     mode: Literal["off", "gain_bias", "affine"] = "gain_bias"  # off | gain_bias (per-channel gain + bias) | affine (3x3 matrix + bias)
     weight: NonNegative = 1.0  # weight of the prior toward the identity (squared deviation of matrix and bias, mean over photos)
     lr: Positive = 0.005  # Adam learning rate of the transforms
+    light: bool = True  # each photo's key light as well: the rendered colour times 1 + s (max(0, n.l) - its mean over the photo's body), n the fitted body's normal, l and s learned per photo (s from 0)
+    light_lr: Positive = 0.02  # Adam learning rate of the lights' directions and strengths
 
 
 @dataclass(frozen=True)
@@ -62,12 +69,22 @@ class PhotoParams(nn.Module):
     """Colour transforms, rigid camera and pose corrections of `n` photos (identity at the start)."""
 
     def __init__(self, n: int, centres: np.ndarray, appearance: AppearanceConfig, refine: RefineConfig,
-                 body: Body | None = None, poses: list[Pose] | None = None):
+                 body: Body | None = None, poses: list[Pose] | None = None, normals: np.ndarray | None = None):
         """`centres` (n, 3): each photo's posed body centre, the pivot of its rotation correction;
-        `body` and the photos' fitted `poses`: needed to refine the poses."""
+        `body` and the photos' fitted `poses`: needed to refine the poses; `normals` (n, K, 3):
+        a sample of the body normals each photo shows, in its camera's axes (needed for `light`:
+        each light's mean over the photo's body)."""
         super().__init__()
         self.appearance, self.refine = appearance, refine
         self.register_buffer("centres", torch.as_tensor(np.asarray(centres, np.float32).reshape(n, 3)))
+        if appearance.light:
+            if normals is None or len(normals) != n:
+                raise ValueError("the photos' lights need a sample of each photo's body normals")
+            self.register_buffer("normal_sample", torch.as_tensor(np.asarray(normals, np.float32)))
+            # from the camera's side and above (camera axes: x right, y down, z forward), where a
+            # photo's key light usually stands; the strength starts at 0, so the start is unlit
+            self.light_direction = nn.Parameter(torch.tensor([0.0, -0.5, -1.0]).repeat(n, 1))
+            self.light_strength = nn.Parameter(torch.zeros(n))
         if appearance.mode == "affine":
             self.colour_matrix = nn.Parameter(torch.eye(3).repeat(n, 1, 1))
         elif appearance.mode == "gain_bias":
@@ -88,6 +105,9 @@ class PhotoParams(nn.Module):
         colour = [p for name, p in self.named_parameters() if name.startswith("colour_")]
         if colour:
             groups.append({"params": colour, "lr": self.appearance.lr, "fixed_lr": self.appearance.lr})
+        if self.appearance.light:
+            lr = self.appearance.light_lr
+            groups.append({"params": [self.light_direction, self.light_strength], "lr": lr, "fixed_lr": lr})
         if self.refine.enabled:
             groups.append({"params": [self.rotation, self.translation], "lr": self.refine.lr, "fixed_lr": self.refine.lr})
         if self.refine.pose:
@@ -103,9 +123,27 @@ class PhotoParams(nn.Module):
             return torch.diag_embed(self.colour_gain)
         return torch.eye(3, device=self.centres.device).expand(len(self.centres), 3, 3)
 
-    def colour(self, photo: torch.Tensor, rgb: torch.Tensor, alpha: torch.Tensor | None = None) -> torch.Tensor:
+    def shading(self, photo: torch.Tensor, normal: torch.Tensor) -> torch.Tensor:
+        """(N,) photo `photo` (N,)'s light on body normals `normal` (N, 3, camera axes; 0 where a
+        pixel shows no body, which gets the mean): 1 + s (max(0, n.l) - the mean over its body)."""
+        light = nn.functional.normalize(self.light_direction, dim=1)
+        mean = (self.normal_sample @ light[:, :, None])[..., 0].clamp(min=0).mean(1)
+        lam = (normal * light[photo]).sum(-1).clamp(min=0)
+        lam = torch.where(normal.abs().sum(-1) > 0, lam, mean[photo])
+        return (1 + self.light_strength[photo] * (lam - mean[photo])).clamp(min=0.1)
+
+    def lights(self) -> list[dict]:
+        """Each photo's learned light: direction (unit, camera axes) and strength."""
+        light = nn.functional.normalize(self.light_direction.detach(), dim=1)
+        return [{"direction": light[i].tolist(), "strength": float(self.light_strength[i].detach())} for i in range(len(light))]
+
+    def colour(self, photo: torch.Tensor, rgb: torch.Tensor, alpha: torch.Tensor | None = None,
+               normal: torch.Tensor | None = None) -> torch.Tensor:
         """Photo `photo` (N,) int's transform of colours (N, 3); premultiplied colours pass their
-        `alpha` (N,), so the bias is added only where there is something."""
+        `alpha` (N,), so the bias is added only where there is something; with `light`, the colours
+        are first shaded by the photo's light on the body normals they show (`normal` (N, 3))."""
+        if self.appearance.light and normal is not None:
+            rgb = rgb * self.shading(photo, normal.to(rgb))[:, None]
         if self.appearance.mode == "off":
             return rgb
         M = self.colour_matrices()[photo]

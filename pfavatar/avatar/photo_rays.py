@@ -44,7 +44,7 @@ import numpy as np
 import torch
 from pfavatar.body.camera import Camera
 from pfavatar.body.posed_space import PosedSpace
-from pfavatar.body.raster import rasterize
+from pfavatar.body.raster import interpolate, rasterize, vertex_normals
 
 PERSON, BACKGROUND, UNKNOWN = 1, 0, -1
 KEEP_MARGIN = 0.03  # a photo's kept faces reach this far beyond their fitted silhouette (x the image height): fit error, hair
@@ -61,6 +61,7 @@ class RayBatch:
     label: torch.Tensor  # (R,) PERSON or BACKGROUND
     posed: torch.Tensor  # (R, S, 3) the samples' posed-space positions
     trusted: torch.Tensor  # (R,) bool: the pixel's colour may teach the field's (away from the fitted body's seams)
+    normal: torch.Tensor  # (R, 3) the fitted body's normal the pixel shows, in camera axes, turned to the camera (0 off the body)
 
 
 @dataclass
@@ -72,6 +73,7 @@ class SurfaceSample:
     posed: torch.Tensor  # (N, 3) their fitted-pose positions
     face: np.ndarray  # (N,) the posed triangle each lies on
     bary: np.ndarray  # (N, 3) and its barycentrics
+    normal: torch.Tensor  # (N, 3) the fitted body's normal there, in camera axes, turned to the camera
 
 
 class PhotoSource:
@@ -146,6 +148,8 @@ class PhotoSource:
         self.surface_points = np.einsum("nk,nkc->nc", bary, cv[tri]).astype(np.float32)
         self.surface_posed = np.einsum("nk,nkc->nc", bary, self.posed[tri]).astype(np.float32)  # where the photo's camera sees them
         self.surface_rgb = self.image[torch.as_tensor(np.flatnonzero(hit))]
+        self.normal = _normal_map(frags, self.posed, faces, camera).reshape(-1, 3)
+        self.surface_normal = self.normal[hit]
 
     def rays(self, idx: np.ndarray, samples: int, generator: torch.Generator, warp=None, pose=None) -> RayBatch:
         """Stratified samples of the rays through flat pixel indices `idx`, mapped to canonical space.
@@ -180,6 +184,7 @@ class PhotoSource:
             label=torch.as_tensor(self.label[idx], dtype=torch.int8),
             posed=pts.detach().reshape(len(idx), samples, 3),
             trusted=torch.as_tensor(self.trusted[idx]),
+            normal=torch.as_tensor(self.normal[idx]).float(),
         )
 
     def surface(self, n: int, generator: torch.Generator) -> SurfaceSample:
@@ -187,7 +192,8 @@ class PhotoSource:
         i = torch.randint(0, len(self.surface_points), (n,), generator=generator)
         k = i.numpy()
         return SurfaceSample(torch.as_tensor(self.surface_points[k]), self.surface_rgb[i].float() / 255.0,
-                             torch.as_tensor(self.surface_posed[k]), self.surface_face[k], self.surface_bary[k])
+                             torch.as_tensor(self.surface_posed[k]), self.surface_face[k], self.surface_bary[k],
+                             torch.as_tensor(self.surface_normal[k]).float())
 
     def colour_at(self, pixels: torch.Tensor) -> torch.Tensor:
         """The photo's colours (N, 3) at pixel coordinates (N, 2) (x, y; bilinear, differentiable in them)."""
@@ -200,9 +206,25 @@ class PhotoSource:
 
     def nbytes(self) -> int:
         arrays = (self.near, self.far, self.label, self.trusted, self.person_idx, self.background_idx, self.posed, self.space.forward,
-                  self.space.posed.ring, self.surface_points, self.surface_posed, self.surface_face, self.surface_bary)
+                  self.space.posed.ring, self.surface_points, self.surface_posed, self.surface_face, self.surface_bary,
+                  self.normal, self.surface_normal)
         return int(sum(a.nbytes for a in arrays) + self.space.posed.tri.numel() * 4 + self.image.numel()
                    + self.surface_rgb.numel() + self.space.posed.tree.size * 64)
+
+
+def _normal_map(frags, posed: np.ndarray, faces: np.ndarray, camera: Camera) -> np.ndarray:
+    """(H, W, 3) float16: the rasterized posed body's smooth normal at each pixel, in camera axes,
+    turned towards the camera (two-sided, as light falls on whichever side is seen); 0 off the body."""
+    v = torch.as_tensor(posed, dtype=torch.float32)
+    f = torch.as_tensor(faces, dtype=torch.long)
+    n = interpolate(frags, f, vertex_normals(v, f) @ camera.w2c[:3, :3].float().T)
+    n = n / n.norm(dim=-1, keepdim=True).clamp(min=1e-12)
+    H, W = frags.face.shape
+    ys, xs = torch.meshgrid(torch.arange(H, dtype=torch.float32) + 0.5, torch.arange(W, dtype=torch.float32) + 0.5, indexing="ij")
+    K = camera.K.float()
+    d = torch.stack([(xs - K[0, 2]) / K[0, 0], (ys - K[1, 2]) / K[1, 1], torch.ones_like(xs)], -1)
+    n = torch.where((n * d).sum(-1, keepdim=True) > 0, -n, n)
+    return torch.where(frags.mask[..., None], n, torch.zeros_like(n)).numpy().astype(np.float16)
 
 
 def blur_in_mask(image: np.ndarray, person: np.ndarray, sigma_px: float) -> np.ndarray:

@@ -1,5 +1,5 @@
-"""Per-photo colour transforms and camera corrections, learned through the album term against a
-known field: a textured ball posed 1 m to the side, photographed by a 64 px camera."""
+"""Per-photo colour transforms, lights and camera corrections, learned through the album term
+against a known field: a textured ball posed 1 m to the side, photographed by a 64 px camera."""
 
 import math
 
@@ -33,12 +33,16 @@ class BallField:
         return torch.where(x.norm(dim=-1) < RADIUS, 400.0, 0.0), texture(x)
 
 
-def ball_term(true_cam: Camera, cam: Camera, gain, bias, cfg: AlbumConfig) -> AlbumTerm:
+def ball_term(true_cam: Camera, cam: Camera, gain, bias, cfg: AlbumConfig, light=None) -> AlbumTerm:
     """One photo of the ball through `true_cam`, coloured `gain * texture + bias`, given to the
-    album term with the camera `cam`."""
+    album term with the camera `cam`; `light` (direction in camera axes, strength s): the texture
+    shaded first by 1 + s (max(0, n.l) - its mean over the ball's pixels)."""
     v = np.random.default_rng(0).normal(size=(3000, 3))
     canon = RADIUS * v / np.linalg.norm(v, axis=1, keepdims=True)
     faces = ConvexHull(canon).simplices
+    a, b, c = (canon[faces[:, k]] for k in range(3))
+    outward = (np.cross(b - a, c - a) * (a + b + c)).sum(1) > 0
+    faces = np.where(outward[:, None], faces, faces[:, ::-1])  # wound outwards, as a body mesh is (its normals)
     posed = canon + SHIFT
     fwd = np.broadcast_to(np.block([[np.eye(3), SHIFT[:, None]], [np.zeros((1, 3)), np.ones((1, 1))]]), (len(canon), 4, 4)).copy()
     frags = rasterize(true_cam, torch.as_tensor(posed, dtype=torch.float32), torch.as_tensor(faces))
@@ -46,7 +50,12 @@ def ball_term(true_cam: Camera, cam: Camera, gain, bias, cfg: AlbumConfig) -> Al
     hit = face >= 0
     point = (frags.bary.reshape(-1, 3)[hit, :, None] * torch.as_tensor(canon[faces[face[hit].numpy()]], dtype=torch.float32)).sum(1)
     img = torch.ones(SIZE * SIZE, 3)
-    img[hit] = (texture(point) * torch.tensor(gain) + torch.tensor(bias)).clamp(0, 1)
+    colour = texture(point)
+    if light is not None:
+        n = (point / point.norm(dim=-1, keepdim=True)) @ true_cam.w2c[:3, :3].float().T
+        lam = (n @ torch.nn.functional.normalize(torch.tensor(light[0]), dim=0)).clamp(min=0)
+        colour = colour * (1 + light[1] * (lam - lam.mean()))[:, None]
+    img[hit] = (colour * torch.tensor(gain) + torch.tensor(bias)).clamp(0, 1)
     mask = hit.reshape(SIZE, SIZE).numpy().astype(np.float32)
     src = PhotoSource(img.reshape(SIZE, SIZE, 3).numpy(), mask, cam, PosedSpace(canon, faces, posed, fwd, 0.05, 0.02), 1)
     return AlbumTerm([PhotoEntry("p0", src, img.numpy(), mask)], [], cfg)
@@ -76,7 +85,7 @@ def test_colour_transform_recovers_a_known_gain_and_bias():
     recovers 1.14 and -0.034 (the next test)."""
     gain, bias = (1.3, 0.75, 1.15), (0.05, 0.08, -0.04)
     cam = Camera.orbit(0, 0, 3.0, 40, SIZE, SIZE, target=tuple(SHIFT))
-    cfg = AlbumConfig(**SMALL, colour_loss="l1", appearance=AppearanceConfig(mode="gain_bias", weight=0.001, lr=0.01))
+    cfg = AlbumConfig(**SMALL, colour_loss="l1", appearance=AppearanceConfig(mode="gain_bias", weight=0.001, lr=0.01, light=False))
     term = ball_term(cam, cam, gain, bias, cfg)
     train(term, 250)
     assert term.params.colour_gain[0].detach().numpy() == pytest.approx(gain, abs=0.02)
@@ -90,7 +99,7 @@ def test_the_default_l2_surface_term_recovers_a_known_gain_and_bias():
     photo's colours at exact surface points, so the known transform is its minimum."""
     gain, bias = (1.3, 0.75, 1.15), (0.05, 0.08, -0.04)
     cam = Camera.orbit(0, 0, 3.0, 40, SIZE, SIZE, target=tuple(SHIFT))
-    cfg = AlbumConfig(**SMALL, appearance=AppearanceConfig(mode="gain_bias", weight=0.001, lr=0.01))
+    cfg = AlbumConfig(**SMALL, appearance=AppearanceConfig(mode="gain_bias", weight=0.001, lr=0.01, light=False))
     assert cfg.colour_loss == "l2"
     term = ball_term(cam, cam, gain, bias, cfg)
     opt = torch.optim.Adam(term.params.param_groups())
@@ -102,6 +111,22 @@ def test_the_default_l2_surface_term_recovers_a_known_gain_and_bias():
         opt.step()
     assert term.params.colour_gain[0].detach().numpy() == pytest.approx(gain, abs=0.02)
     assert term.params.colour_bias[0].detach().numpy() == pytest.approx(bias, abs=0.01)
+
+
+def test_the_light_recovers_a_known_key_light():
+    """The photo is the field's colour lit from the camera's left and above (strength 0.6 about the
+    light's mean over the ball): the learned light, which starts unlit, finds its direction and
+    strength."""
+    direction, strength = (-0.6, -0.4, -0.7), 0.6
+    cam = Camera.orbit(0, 0, 3.0, 40, SIZE, SIZE, target=tuple(SHIFT))
+    cfg = AlbumConfig(**SMALL, appearance=AppearanceConfig(mode="off", light=True))
+    term = ball_term(cam, cam, (1, 1, 1), (0, 0, 0), cfg, light=(direction, strength))
+    assert term.params.lights()[0]["strength"] == 0.0
+    train(term, 200)
+    learned = term.photo_params()[0]["light"]
+    true = np.asarray(direction) / np.linalg.norm(direction)
+    assert math.degrees(math.acos(float(np.clip(np.dot(learned["direction"], true), -1, 1)))) < 5.0, learned  # measured 1
+    assert learned["strength"] == pytest.approx(strength, abs=0.05)  # measured 0.614
 
 
 def test_affine_transform_starts_at_the_identity_and_leaves_the_field_alone():
