@@ -437,7 +437,7 @@ boothavatar:                # stage 2: distil the canonical NeRF avatar -> booth
       mode: gain_bias       # off | gain_bias (per-channel gain + bias) | affine (3x3 matrix + bias)
       weight: 1.0           # prior toward the identity: squared deviation of matrix and bias, mean over photos
       lr: 0.005             # Adam learning rate of the transforms
-      light: true           # each photo's key light as well: its rendered colour shaded by max(0, n.l) of the fitted body's normals, relative to the light's mean over the photo's body (direction and strength learned per photo, strength from 0); the avatar keeps the colour under the photos' mean light
+      light: true           # each photo's key light as well: its rendered colour shaded by max(0, n.l) of the fitted body's normals, relative to the light's mean over the photo's body (direction and strength learned per photo, the strength from 0 and never below it); the avatar keeps the colour under the photos' mean light
       light_lr: 0.02        # Adam learning rate of the lights
     refine:                 # per-photo corrections trained through the same terms: a rigid camera correction (axis-angle about the posed body's centre + translation) and the body pose's joint rotations
       enabled: false        # refine each used photo's camera (boothavatar/<s>/photo_params.json: refined w2c, change in degrees / cm; render's evaluation.json `fit_refined` on a synthetic album)

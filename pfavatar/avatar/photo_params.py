@@ -41,7 +41,7 @@ class AppearanceConfig:
     mode: Literal["off", "gain_bias", "affine"] = "gain_bias"  # off | gain_bias (per-channel gain + bias) | affine (3x3 matrix + bias)
     weight: NonNegative = 1.0  # weight of the prior toward the identity (squared deviation of matrix and bias, mean over photos)
     lr: Positive = 0.005  # Adam learning rate of the transforms
-    light: bool = True  # each photo's key light as well: the rendered colour times 1 + s (max(0, n.l) - its mean over the photo's body), n the fitted body's normal, l and s learned per photo (s from 0)
+    light: bool = True  # each photo's key light as well: the rendered colour times 1 + s (max(0, n.l) - its mean over the photo's body), n the fitted body's normal, l and s >= 0 learned per photo (s from 0)
     light_lr: Positive = 0.02  # Adam learning rate of the lights' directions and strengths
 
 
@@ -82,9 +82,11 @@ class PhotoParams(nn.Module):
                 raise ValueError("the photos' lights need a sample of each photo's body normals")
             self.register_buffer("normal_sample", torch.as_tensor(np.asarray(normals, np.float32)))
             # from the camera's side and above (camera axes: x right, y down, z forward), where a
-            # photo's key light usually stands; the strength starts at 0, so the start is unlit
+            # photo's key light usually stands; the strength starts at 0 (unlit) and is held at or
+            # above it, as a light only adds: a photo whose first steps ask for a negative one
+            # (a light from the opposite side, upside down) stays unlit
             self.light_direction = nn.Parameter(torch.tensor([0.0, -0.5, -1.0]).repeat(n, 1))
-            self.light_strength = nn.Parameter(torch.zeros(n))
+            self.light_raw = nn.Parameter(torch.zeros(n))
         if appearance.mode == "affine":
             self.colour_matrix = nn.Parameter(torch.eye(3).repeat(n, 1, 1))
         elif appearance.mode == "gain_bias":
@@ -107,7 +109,7 @@ class PhotoParams(nn.Module):
             groups.append({"params": colour, "lr": self.appearance.lr, "fixed_lr": self.appearance.lr})
         if self.appearance.light:
             lr = self.appearance.light_lr
-            groups.append({"params": [self.light_direction, self.light_strength], "lr": lr, "fixed_lr": lr})
+            groups.append({"params": [self.light_direction, self.light_raw], "lr": lr, "fixed_lr": lr})
         if self.refine.enabled:
             groups.append({"params": [self.rotation, self.translation], "lr": self.refine.lr, "fixed_lr": self.refine.lr})
         if self.refine.pose:
@@ -130,12 +132,17 @@ class PhotoParams(nn.Module):
         mean = (self.normal_sample @ light[:, :, None])[..., 0].clamp(min=0).mean(1)
         lam = (normal * light[photo]).sum(-1).clamp(min=0)
         lam = torch.where(normal.abs().sum(-1) > 0, lam, mean[photo])
-        return (1 + self.light_strength[photo] * (lam - mean[photo])).clamp(min=0.1)
+        return (1 + self.light_strength()[photo] * (lam - mean[photo])).clamp(min=0.1)
+
+    def light_strength(self) -> torch.Tensor:
+        """(n,) each photo's light strength s >= 0."""
+        return self.light_raw.clamp(min=0)
 
     def lights(self) -> list[dict]:
         """Each photo's learned light: direction (unit, camera axes) and strength."""
         light = nn.functional.normalize(self.light_direction.detach(), dim=1)
-        return [{"direction": light[i].tolist(), "strength": float(self.light_strength[i].detach())} for i in range(len(light))]
+        strength = self.light_strength().detach()
+        return [{"direction": light[i].tolist(), "strength": float(strength[i])} for i in range(len(light))]
 
     def colour(self, photo: torch.Tensor, rgb: torch.Tensor, alpha: torch.Tensor | None = None,
                normal: torch.Tensor | None = None) -> torch.Tensor:
