@@ -217,13 +217,10 @@ def _normal_map(frags, posed: np.ndarray, faces: np.ndarray, camera: Camera) -> 
     turned towards the camera (two-sided, as light falls on whichever side is seen); 0 off the body."""
     v = torch.as_tensor(posed, dtype=torch.float32)
     f = torch.as_tensor(faces, dtype=torch.long)
-    n = interpolate(frags, f, vertex_normals(v, f) @ camera.w2c[:3, :3].float().T)
+    n = interpolate(frags, f, vertex_normals(v, f))
     n = n / n.norm(dim=-1, keepdim=True).clamp(min=1e-12)
-    H, W = frags.face.shape
-    ys, xs = torch.meshgrid(torch.arange(H, dtype=torch.float32) + 0.5, torch.arange(W, dtype=torch.float32) + 0.5, indexing="ij")
-    K = camera.K.float()
-    d = torch.stack([(xs - K[0, 2]) / K[0, 0], (ys - K[1, 2]) / K[1, 1], torch.ones_like(xs)], -1)
-    n = torch.where((n * d).sum(-1, keepdim=True) > 0, -n, n)
+    _, dirs = camera.rays()
+    n = torch.where((n * dirs).sum(-1, keepdim=True) > 0, -n, n) @ camera.w2c[:3, :3].float().T
     return torch.where(frags.mask[..., None], n, torch.zeros_like(n)).numpy().astype(np.float16)
 
 
