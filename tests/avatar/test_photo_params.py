@@ -33,9 +33,9 @@ class BallField:
         return torch.where(x.norm(dim=-1) < RADIUS, 400.0, 0.0), texture(x)
 
 
-def ball_term(true_cam: Camera, cam: Camera, gain, bias, cfg: AlbumConfig, light=None) -> AlbumTerm:
-    """One photo of the ball through `true_cam`, coloured `gain * texture + bias`, given to the
-    album term with the camera `cam`; `light` (direction in camera axes, strength s): the texture
+def ball_photo(true_cam: Camera, cam: Camera, gain, bias, light=None, colour_fn=texture, name="p0") -> PhotoEntry:
+    """One photo of the ball through `true_cam`, coloured `gain * colour_fn + bias`, given to the
+    album term with the camera `cam`; `light` (direction in camera axes, strength s): the colour
     shaded first by 1 + s (max(0, n.l) - its mean over the ball's pixels)."""
     v = np.random.default_rng(0).normal(size=(3000, 3))
     canon = RADIUS * v / np.linalg.norm(v, axis=1, keepdims=True)
@@ -50,7 +50,7 @@ def ball_term(true_cam: Camera, cam: Camera, gain, bias, cfg: AlbumConfig, light
     hit = face >= 0
     point = (frags.bary.reshape(-1, 3)[hit, :, None] * torch.as_tensor(canon[faces[face[hit].numpy()]], dtype=torch.float32)).sum(1)
     img = torch.ones(SIZE * SIZE, 3)
-    colour = texture(point)
+    colour = colour_fn(point)
     if light is not None:
         n = (point / point.norm(dim=-1, keepdim=True)) @ true_cam.w2c[:3, :3].float().T
         lam = (n @ torch.nn.functional.normalize(torch.tensor(light[0]), dim=0)).clamp(min=0)
@@ -58,7 +58,12 @@ def ball_term(true_cam: Camera, cam: Camera, gain, bias, cfg: AlbumConfig, light
     img[hit] = (colour * torch.tensor(gain) + torch.tensor(bias)).clamp(0, 1)
     mask = hit.reshape(SIZE, SIZE).numpy().astype(np.float32)
     src = PhotoSource(img.reshape(SIZE, SIZE, 3).numpy(), mask, cam, PosedSpace(canon, faces, posed, fwd, 0.05, 0.02), 1)
-    return AlbumTerm([PhotoEntry("p0", src, img.numpy(), mask)], [], cfg)
+    return PhotoEntry(name, src, img.numpy(), mask)
+
+
+def ball_term(true_cam: Camera, cam: Camera, gain, bias, cfg: AlbumConfig, light=None) -> AlbumTerm:
+    """The album term of one photo of the ball (`ball_photo`)."""
+    return AlbumTerm([ball_photo(true_cam, cam, gain, bias, light)], [], cfg)
 
 
 def train(term: AlbumTerm, steps: int) -> None:
@@ -154,3 +159,47 @@ def test_camera_refinement_undoes_a_rotated_camera():
     after = rotation_angle_deg(np.array(row["w2c"])[:3, :3], true_cam.w2c[:3, :3].double().numpy())
     assert before == pytest.approx(4.0, abs=0.01) and after < before / 2, (before, after, row["rotation_deg"])
     assert row["rotation_deg"] > 2.0
+
+
+class LearnedBall(torch.nn.Module):
+    """The ball's density with a learned colour (random Fourier features, starting grey)."""
+
+    def __init__(self):
+        super().__init__()
+        self.register_buffer("freq", 4.0 * torch.randn(3, 24, generator=torch.Generator().manual_seed(0)))
+        self.out = torch.nn.Linear(48, 3)
+        torch.nn.init.zeros_(self.out.weight)
+        torch.nn.init.zeros_(self.out.bias)
+
+    def forward(self, x):
+        f = x @ self.freq
+        return torch.where(x.norm(dim=-1) < RADIUS, 400.0, 0.0), torch.sigmoid(self.out(torch.cat([f.sin(), f.cos()], -1)))
+
+
+def test_the_field_learns_the_colour_under_the_lights_not_the_lights():
+    """Two photos of a ball of one colour, 80 degrees apart, each lit from its own camera's other
+    side: field and lights learn together, and the field comes out that one colour (the avatar
+    renders without the lights, so a light baked into the field would show on every view)."""
+    albedo = torch.tensor([0.55, 0.45, 0.35])
+    entries = []
+    for k, (azimuth, direction) in enumerate([(0, (-0.6, -0.4, -0.7)), (80, (0.6, -0.4, -0.7))]):
+        cam = Camera.orbit(azimuth, 0, 3.0, 40, SIZE, SIZE, target=tuple(SHIFT))
+        entries.append(ball_photo(cam, cam, (1, 1, 1), (0, 0, 0), (direction, 0.6), lambda p: albedo.expand(len(p), 3), f"p{k}"))
+    cfg = AlbumConfig(**{**SMALL, "photos_per_step": 2, "rays_per_step": 128}, appearance=AppearanceConfig(mode="off", light=True))
+    term = AlbumTerm(entries, [], cfg)
+    field = LearnedBall()
+    opt = torch.optim.Adam([{"params": field.parameters(), "lr": 0.02}, *term.params.param_groups()])
+    gen = torch.Generator().manual_seed(0)
+    for _ in range(120):
+        terms = term.loss(field, gen)
+        opt.zero_grad()
+        (terms["photo"] + terms["surface"]).backward()
+        opt.step()
+    lit = float(np.mean([np.abs(e.image[e.mask.reshape(-1) > 0] - albedo.numpy()).mean() for e in entries]))
+    with torch.no_grad():
+        colour = field(torch.cat([torch.as_tensor(e.source.surface_points) for e in entries]).float())[1]
+    assert lit > 0.05, lit  # the photos are lit: measured 0.076 from the ball's colour
+    assert float((colour - albedo).abs().mean()) < 0.2 * lit  # measured 0.007 (0.07 with the lights off)
+    for row, direction in zip(term.photo_params(), [(-0.6, -0.4, -0.7), (0.6, -0.4, -0.7)]):
+        true = np.asarray(direction) / np.linalg.norm(direction)
+        assert np.dot(row["light"]["direction"], true) > math.cos(math.radians(10)), row
