@@ -148,7 +148,7 @@ class PhotoSource:
         self.surface_points = np.einsum("nk,nkc->nc", bary, cv[tri]).astype(np.float32)
         self.surface_posed = np.einsum("nk,nkc->nc", bary, self.posed[tri]).astype(np.float32)  # where the photo's camera sees them
         self.surface_rgb = self.image[torch.as_tensor(np.flatnonzero(hit))]
-        self.normal = _normal_map(frags, self.posed, faces, camera).reshape(-1, 3)
+        self.normal = normal_map(frags, self.posed, faces, camera).reshape(-1, 3)
         self.surface_normal = self.normal[hit]
 
     def rays(self, idx: np.ndarray, samples: int, generator: torch.Generator, warp=None, pose=None) -> RayBatch:
@@ -212,7 +212,7 @@ class PhotoSource:
                    + self.surface_rgb.numel() + self.space.posed.tree.size * 64)
 
 
-def _normal_map(frags, posed: np.ndarray, faces: np.ndarray, camera: Camera) -> np.ndarray:
+def normal_map(frags, posed: np.ndarray, faces: np.ndarray, camera: Camera) -> np.ndarray:
     """(H, W, 3) float16: the rasterized posed body's smooth normal at each pixel, in camera axes,
     turned towards the camera (two-sided, as light falls on whichever side is seen); 0 off the body."""
     v = torch.as_tensor(posed, dtype=torch.float32)

@@ -38,6 +38,7 @@ FIGURES: dict[str, tuple[str, tuple[str, ...], str]] = {
     "holdout_coverage": ("{avatar}/evaluation.json", ("holdout", "avatar", "mean", "coverage"), "{:.3f}"),
     "holdout_psnr_covered": ("{avatar}/evaluation.json", ("holdout", "avatar", "mean", "psnr_covered"), "{:.2f}"),
     "holdout_psnr_union": ("{avatar}/evaluation.json", ("holdout", "avatar", "mean", "psnr_union"), "{:.2f}"),
+    "holdout_psnr_union_matched": ("{avatar}/evaluation.json", ("holdout", "avatar", "mean", "psnr_union_matched"), "{:.2f}"),
     "holdout_mask_iou": ("{avatar}/evaluation.json", ("holdout", "avatar", "mean", "mask_iou"), "{:.3f}"),
     "holdout_unseen": ("{avatar}/evaluation.json", ("holdout", "avatar", "mean", "unseen"), "{:.3f}"),
     "holdout_psnr_unseen": ("{avatar}/evaluation.json", ("holdout", "avatar", "mean", "psnr_unseen"), "{:.2f}"),
@@ -167,6 +168,7 @@ def to_markdown(rows: list[Row], title: str) -> str:
              "holdout_*: held-out album photos inside their person masks (no ground truth needed; coverage: the share "
              "of the mask the render reaches, psnr_covered: the PSNR there; psnr_union: the render over the photo itself, "
              "scored over the union of the mask and the render's cover, so a render spilling past the person pays; "
+             "psnr_union_matched: the same once the photo's own colour transform and key light are fitted to it; "
              "mask_iou: that cover against the mask; unseen: the share showing surface no trained "
              "photo saw, psnr_unseen: the PSNR there); "
              "wall time per stage in seconds. n/a = not available."]

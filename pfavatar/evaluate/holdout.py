@@ -13,12 +13,16 @@ them together, as a render that covers little can score well on what it does cov
 alone never sees a render that spills past the person, so a wider avatar always scores better in
 it: `psnr_union` composites the render over the photo itself and scores the union of the mask
 and the render's cover (spill over the background costs as a gap in the person does), and
-`mask_iou` is the cover's IoU with the mask. `unseen`
+`mask_iou` is the cover's IoU with the mask. A held-out photo was taken under its own light and
+white balance, which no other photo can predict: `psnr_union_matched` first fits the photo's own
+colour transform and key light (the model every trained photo gets, `pfavatar.avatar.photo_params`:
+ten numbers against the photo's thousands of pixels) with the avatar held, as NeRF-W scores its test
+images, so a field that learned the colour under the lights is not scored against the one photo's
+shading it left out. `unseen`
 (the share of the mask where the fitted body shows surface no trained photo saw,
 `pfavatar.body.coverage`) and `psnr_unseen` (the PSNR there) score what the avatar had to
-invent rather than copy: the back of an album of front views. A held-out
-photo has no learned colour transform: the avatar renders with the identity, as it does
-everywhere. The untextured fitted body is scored the same way, so the avatar's gain over its
+invent rather than copy: the back of an album of front views. The other figures
+render the avatar as it is, with the identity transform and no light. The untextured fitted body is scored the same way, so the avatar's gain over its
 starting point is visible on real albums too.
 """
 
@@ -31,6 +35,8 @@ import numpy as np
 import torch
 
 from pfavatar.avatar.animation import Avatar, render_posed
+from pfavatar.avatar.photo_params import AppearanceConfig, PhotoParams, RefineConfig
+from pfavatar.avatar.photo_rays import normal_map
 from pfavatar.avatar.posed import PosedRenderConfig
 from pfavatar.body.album_fit import AlbumFit, PhotoFit
 from pfavatar.body.camera import Camera
@@ -40,7 +46,9 @@ from pfavatar.body.raster import rasterize
 from pfavatar.evaluate.metrics import LpipsVgg, lpips_map, psnr, ssim_map
 from pfavatar.io.images import read_image
 
-METRICS = ("psnr", "ssim", "lpips", "coverage", "psnr_covered", "unseen", "psnr_unseen", "mask_iou", "psnr_union")
+METRICS = ("psnr", "ssim", "lpips", "coverage", "psnr_covered", "unseen", "psnr_unseen", "mask_iou", "psnr_union",
+           "psnr_union_matched")
+MATCH_STEPS = 150  # Adam steps that fit a held-out photo's colour transform and light (converged by 100 on synth5)
 
 
 def masked_scores(pred: np.ndarray, opacity: np.ndarray, photo: np.ndarray, mask: np.ndarray,
@@ -73,10 +81,50 @@ def unseen_pixels(body: Body, pose: Pose, camera: Camera, seen: np.ndarray) -> n
     return (face >= 0) & ~seen[np.maximum(face, 0)]
 
 
+def body_normals(body: Body, pose: Pose, camera: Camera) -> np.ndarray:
+    """(H, W, 3) the posed body's normal at each pixel in camera axes (`normal_map`; 0 off the body)."""
+    with torch.no_grad():
+        posed = body.pose(pose).vertices.float()
+        frags = rasterize(camera, posed, body.faces)
+    return normal_map(frags, posed.numpy(), body.faces.numpy(), camera).astype(np.float32)
+
+
+def matched_render(pred: np.ndarray, opacity: np.ndarray, photo: np.ndarray, mask: np.ndarray, normal: np.ndarray,
+                   steps: int = MATCH_STEPS) -> np.ndarray:
+    """`pred` (over white, HxWx3) through the colour transform and key light (`AppearanceConfig()`,
+    held to the identity as in training) that best match it to `photo` where the render covers the
+    mask; `normal` (HxWx3): the fitted body's normals the pixels show."""
+    alpha = torch.as_tensor(np.asarray(opacity, np.float32)).reshape(-1)
+    colour = torch.as_tensor(np.asarray(pred, np.float32)).reshape(-1, 3) - (1 - alpha)[:, None]  # premultiplied
+    n = torch.as_tensor(np.asarray(normal, np.float32)).reshape(-1, 3)
+    fit = torch.as_tensor(mask.reshape(-1) & (alpha.numpy() > 0.5))
+    out = torch.as_tensor(np.asarray(pred, np.float32)).reshape(-1, 3)
+    if not fit.any():
+        return out.reshape(pred.shape).numpy()
+    cfg = AppearanceConfig()
+    body = n[fit & (n.abs().sum(-1) > 0)]
+    sample = body[torch.linspace(0, len(body) - 1, 2048).long()] if len(body) else torch.zeros(2048, 3)
+    params = PhotoParams(1, np.zeros((1, 3)), cfg, RefineConfig(), normals=sample[None].numpy())
+    opt = torch.optim.Adam(params.param_groups())
+    target = torch.as_tensor(np.asarray(photo, np.float32)).reshape(-1, 3)[fit]
+    which = torch.zeros(int(fit.sum()), dtype=torch.long)
+    for _ in range(steps):
+        shown = params.colour(which, colour[fit], alpha[fit], n[fit]) + (1 - alpha[fit])[:, None]
+        loss = (shown - target).square().sum(-1).mean() + cfg.weight * params.colour_prior()
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    with torch.no_grad():
+        all_ = torch.zeros(len(alpha), dtype=torch.long)
+        out = (params.colour(all_, colour, alpha, n) + (1 - alpha)[:, None]).clamp(0, 1)
+    return out.reshape(pred.shape).numpy()
+
+
 def held_out_photos(album_report: list[dict], fit: dict, samples: dict, data_root: Path, body, size: int = 0) -> list[dict]:
-    """{"id", "image", "mask" (bool), "pose", "camera", "unseen"} of each photo BoothAvatar held
-    out, at longer side `size` (0: the album term's resolution, from album_report.json), with its
-    fitted pose and camera (fit.json) and the pixels showing surface no trained photo saw."""
+    """{"id", "image", "mask" (bool), "pose", "camera", "unseen", "normal"} of each photo BoothAvatar
+    held out, at longer side `size` (0: the album term's resolution, from album_report.json), with its
+    fitted pose and camera (fit.json), the pixels showing surface no trained photo saw and the
+    fitted body's normals (`body_normals`)."""
     fits = {p["id"]: p for p in fit["photos"]}
     paths = {s["id"]: s for s in samples["samples"]}
     held = [r for r in album_report if r.get("holdout")]
@@ -94,7 +142,8 @@ def held_out_photos(album_report: list[dict], fit: dict, samples: dict, data_roo
         s, camera = paths[row["id"]], Camera.from_json(fits[row["id"]]["camera"]).resized(W, H)
         out.append({"id": row["id"], "image": read_image(data_root / s["image"], "rgb", (W, H)),
                     "mask": read_image(data_root / s["mask"], "gray", (W, H)) > 0.5, "pose": pose_of[row["id"]],
-                    "camera": camera, "unseen": unseen_pixels(body, pose_of[row["id"]], camera, seen)})
+                    "camera": camera, "unseen": unseen_pixels(body, pose_of[row["id"]], camera, seen),
+                    "normal": body_normals(body, pose_of[row["id"]], camera)})
     return out
 
 
@@ -104,7 +153,10 @@ def holdout_scores(avatar: Avatar, photos: list[dict], render_cfg, lpips: LpipsV
     rows = []
     for p in photos:
         out = render_posed(avatar, p["pose"], p["camera"], render_cfg, posed_cfg)
-        rows.append({"id": p["id"], **masked_scores(out["rgb"], out["opacity"], p["image"], p["mask"], lpips, p.get("unseen"))})
+        row = masked_scores(out["rgb"], out["opacity"], p["image"], p["mask"], lpips, p.get("unseen"))
+        matched = matched_render(out["rgb"], out["opacity"], p["image"], p["mask"], p["normal"])
+        row["psnr_union_matched"] = masked_scores(matched, out["opacity"], p["image"], p["mask"])["psnr_union"]
+        rows.append({"id": p["id"], **row})
     return {"photos": rows, "mean": {k: _mean([r[k] for r in rows]) for k in METRICS}}
 
 

@@ -7,7 +7,8 @@ import pytest
 
 from pfavatar.body.camera import Camera
 from pfavatar.body.model import Pose
-from pfavatar.evaluate.holdout import masked_scores, unseen_pixels
+from pfavatar.evaluate.holdout import masked_scores, matched_render, unseen_pixels
+from pfavatar.evaluate.metrics import psnr
 
 
 def test_scores_count_only_the_person_mask():
@@ -54,6 +55,28 @@ def test_a_render_spilling_past_the_person_pays_in_the_union_only():
     s = masked_scores(pred, wide.astype(float), photo, mask)
     assert s["psnr"] == float("inf")  # the mask alone rewards the spill
     assert s["psnr_union"] < 25 and s["mask_iou"] == pytest.approx(mask.sum() / wide.sum())
+
+
+def test_a_held_out_photo_gets_its_own_light_and_white_balance_before_the_match():
+    """The photo is the render under another gain and a key light from the camera's left on a
+    ball's normals: matched, the render meets it; a render that is wrong in texture stays wrong."""
+    rng = np.random.default_rng(3)
+    H = W = 48
+    y, x = np.mgrid[:H, :W]
+    u, v = (x - W / 2 + 0.5) / 20, (y - H / 2 + 0.5) / 20
+    mask = u ** 2 + v ** 2 < 1
+    normal = np.where(mask[..., None], np.stack([u, v, -np.sqrt(np.clip(1 - u ** 2 - v ** 2, 0, 1))], -1), 0).astype(np.float32)
+    albedo = rng.uniform(0.3, 0.7, (H, W, 3)).astype(np.float32)
+    pred = np.where(mask[..., None], albedo, 1.0).astype(np.float32)
+    light = np.array([-0.6, -0.3, -0.74]) / np.linalg.norm([-0.6, -0.3, -0.74])
+    lam = np.clip(normal @ light, 0, None)
+    shade = 1 + 0.5 * (lam - lam[mask].mean())
+    photo = np.where(mask[..., None], albedo * shade[..., None] * np.array([1.1, 1.0, 0.9]), 1.0).astype(np.float32)
+    raw = psnr(pred, photo, mask=mask)
+    matched = psnr(matched_render(pred, mask.astype(float), photo, mask, normal), photo, mask=mask)
+    assert raw < 25 and matched > raw + 10, (raw, matched)  # measured 20.5 and 33.7 dB
+    wrong = np.where(mask[..., None], rng.uniform(0.3, 0.7, (H, W, 3)), 1.0).astype(np.float32)
+    assert psnr(matched_render(wrong, mask.astype(float), photo, mask, normal), photo, mask=mask) < 20  # measured 15.5 dB
 
 
 def test_the_surface_no_trained_photo_saw_is_scored_apart():
