@@ -121,8 +121,9 @@ def summary_lines(samples: dict, src: Path, evaluation: dict, coverage: dict, st
             m = v["mean"]
             lines.append(f"held-out photos, {k}: PSNR in the person mask {m['psnr']:.2f} dB  SSIM {m['ssim']:.3f}  "
                          f"(render on {100 * m['coverage']:.0f} % of it: {m['psnr_covered']:.2f} dB; "
-                         f"{100 * m['unseen']:.0f} % unseen by trained photos: {m['psnr_unseen']:.2f} dB); over the photo "
-                         f"{m['psnr_union']:.2f} dB, {m['psnr_union_matched']:.2f} dB under its own light")
+                         f"{100 * m['unseen']:.0f} % unseen by trained photos: {m['psnr_unseen']:.2f} dB)")
+            lines.append(f"held-out photos, {k}, over the photo: PSNR {m['psnr_union']:.2f} dB, "
+                         f"{m['psnr_union_matched']:.2f} dB under the photo's own light and white balance")
     for k in ("avatar", "body_init", "configured_body_init"):
         if k in evaluation:
             m = evaluation[k]["mean"]
