@@ -48,7 +48,8 @@ from pfavatar.io.images import read_image
 
 METRICS = ("psnr", "ssim", "lpips", "coverage", "psnr_covered", "unseen", "psnr_unseen", "mask_iou", "psnr_union",
            "psnr_union_matched")
-MATCH_STEPS = 150  # Adam steps that fit a held-out photo's colour transform and light (converged by 100 on synth5)
+MATCH_STEPS = 150  # Adam steps that fit a held-out photo's colour transform and light
+MATCH_PIXELS = 4096  # pixels (evenly spaced over the covered mask) they are fitted on: ten numbers need no more
 
 
 def masked_scores(pred: np.ndarray, opacity: np.ndarray, photo: np.ndarray, mask: np.ndarray,
@@ -93,21 +94,21 @@ def matched_render(pred: np.ndarray, opacity: np.ndarray, photo: np.ndarray, mas
                    steps: int = MATCH_STEPS) -> np.ndarray:
     """`pred` (over white, HxWx3) through the colour transform and key light (`AppearanceConfig()`,
     held to the identity as in training) that best match it to `photo` where the render covers the
-    mask; `normal` (HxWx3): the fitted body's normals the pixels show."""
+    mask (`MATCH_PIXELS` of its pixels); `normal` (HxWx3): the fitted body's normals the pixels show."""
     alpha = torch.as_tensor(np.asarray(opacity, np.float32)).reshape(-1)
     colour = torch.as_tensor(np.asarray(pred, np.float32)).reshape(-1, 3) - (1 - alpha)[:, None]  # premultiplied
     n = torch.as_tensor(np.asarray(normal, np.float32)).reshape(-1, 3)
-    fit = torch.as_tensor(mask.reshape(-1) & (alpha.numpy() > 0.5))
-    out = torch.as_tensor(np.asarray(pred, np.float32)).reshape(-1, 3)
-    if not fit.any():
-        return out.reshape(pred.shape).numpy()
+    covered = np.flatnonzero(mask.reshape(-1) & (alpha.numpy() > 0.5))
+    if not len(covered):
+        return np.asarray(pred, np.float32)
+    fit = torch.as_tensor(covered[np.linspace(0, len(covered) - 1, min(len(covered), MATCH_PIXELS)).astype(int)])
     cfg = AppearanceConfig()
-    body = n[fit & (n.abs().sum(-1) > 0)]
+    body = n[fit][n[fit].abs().sum(-1) > 0]
     sample = body[torch.linspace(0, len(body) - 1, 2048).long()] if len(body) else torch.zeros(2048, 3)
     params = PhotoParams(1, np.zeros((1, 3)), cfg, RefineConfig(), normals=sample[None].numpy())
     opt = torch.optim.Adam(params.param_groups())
     target = torch.as_tensor(np.asarray(photo, np.float32)).reshape(-1, 3)[fit]
-    which = torch.zeros(int(fit.sum()), dtype=torch.long)
+    which = torch.zeros(len(fit), dtype=torch.long)
     for _ in range(steps):
         shown = params.colour(which, colour[fit], alpha[fit], n[fit]) + (1 - alpha[fit])[:, None]
         loss = (shown - target).square().sum(-1).mean() + cfg.weight * params.colour_prior()
