@@ -21,9 +21,9 @@ images, so a field that learned the colour under the lights is not scored agains
 shading it left out. `unseen`
 (the share of the mask where the fitted body shows surface no trained photo saw,
 `pfavatar.body.coverage`) and `psnr_unseen` (the PSNR there) score what the avatar had to
-invent rather than copy: the back of an album of front views. The other figures
-render the avatar as it is, with the identity transform and no light. The untextured fitted body is scored the same way, so the avatar's gain over its
-starting point is visible on real albums too.
+invent rather than copy: the back of an album of front views. The other figures render the
+avatar as it is, with the identity transform and no light. The untextured fitted body is scored
+the same way, so the avatar's gain over its starting point is visible on real albums too.
 """
 
 from __future__ import annotations
@@ -66,28 +66,34 @@ def masked_scores(pred: np.ndarray, opacity: np.ndarray, photo: np.ndarray, mask
     union = mask | drawn
     unseen = mask & (np.zeros_like(mask) if unseen is None else np.asarray(unseen, bool))
     share = max(int(mask.sum()), 1)
-    over_photo = pred + (1.0 - np.asarray(opacity, np.float32))[..., None] * (photo - 1.0)  # pred is over white
     return {"psnr": psnr(pred, photo, mask=mask), "ssim": float(s_map[mask].mean()),
             "lpips": float(lpips_map(lpips, pred, photo)[mask].mean()) if lpips is not None else None,
             "coverage": float(covered.sum() / share), "psnr_covered": psnr(pred, photo, mask=covered),
             "unseen": float(unseen.sum() / share), "psnr_unseen": psnr(pred, photo, mask=unseen),
-            "mask_iou": float(covered.sum() / max(int(union.sum()), 1)), "psnr_union": psnr(over_photo, photo, mask=union)}
+            "mask_iou": float(covered.sum() / max(int(union.sum()), 1)), "psnr_union": union_psnr(pred, opacity, photo, mask)}
 
 
-def unseen_pixels(body: Body, pose: Pose, camera: Camera, seen: np.ndarray) -> np.ndarray:
-    """(H, W) bool at the camera's size: pixels where the posed body shows a triangle outside
-    `seen` (F,) bool."""
-    with torch.no_grad():
-        face = rasterize(camera, body.pose(pose).vertices, body.faces).face.numpy()
-    return (face >= 0) & ~seen[np.maximum(face, 0)]
+def union_psnr(pred: np.ndarray, opacity: np.ndarray, photo: np.ndarray, mask: np.ndarray) -> float:
+    """PSNR of `pred` (over white) recomposited over `photo`, over the union of `mask` and the
+    render's cover (`opacity` above one half)."""
+    over_photo = pred + (1.0 - np.asarray(opacity, np.float32))[..., None] * (photo - 1.0)
+    return psnr(over_photo, photo, mask=mask | (np.asarray(opacity) > 0.5))
 
 
-def body_normals(body: Body, pose: Pose, camera: Camera) -> np.ndarray:
-    """(H, W, 3) the posed body's normal at each pixel in camera axes (`normal_map`; 0 off the body)."""
+def body_pixels(body: Body, pose: Pose, camera: Camera, seen: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """At the camera's size: (H, W) bool, pixels where the posed body shows a triangle outside
+    `seen` (F,) bool; and (H, W, 3) the body's normal at each pixel in camera axes (`normal_map`;
+    0 off the body)."""
     with torch.no_grad():
         posed = body.pose(pose).vertices.float()
         frags = rasterize(camera, posed, body.faces)
-    return normal_map(frags, posed.numpy(), body.faces.numpy(), camera).astype(np.float32)
+    face = frags.face.numpy()
+    return (face >= 0) & ~seen[np.maximum(face, 0)], normal_map(frags, posed.numpy(), body.faces.numpy(), camera).astype(np.float32)
+
+
+def unseen_pixels(body: Body, pose: Pose, camera: Camera, seen: np.ndarray) -> np.ndarray:
+    """(H, W) bool: the pixels of `body_pixels` that show surface outside `seen`."""
+    return body_pixels(body, pose, camera, seen)[0]
 
 
 def matched_render(pred: np.ndarray, opacity: np.ndarray, photo: np.ndarray, mask: np.ndarray, normal: np.ndarray,
@@ -125,7 +131,7 @@ def held_out_photos(album_report: list[dict], fit: dict, samples: dict, data_roo
     """{"id", "image", "mask" (bool), "pose", "camera", "unseen", "normal"} of each photo BoothAvatar
     held out, at longer side `size` (0: the album term's resolution, from album_report.json), with its
     fitted pose and camera (fit.json), the pixels showing surface no trained photo saw and the
-    fitted body's normals (`body_normals`)."""
+    fitted body's normals (`body_pixels`)."""
     fits = {p["id"]: p for p in fit["photos"]}
     paths = {s["id"]: s for s in samples["samples"]}
     held = [r for r in album_report if r.get("holdout")]
@@ -141,10 +147,10 @@ def held_out_photos(album_report: list[dict], fit: dict, samples: dict, data_roo
         if size:
             W, H = max(8, round(W * size / max(W, H))), max(8, round(H * size / max(W, H)))
         s, camera = paths[row["id"]], Camera.from_json(fits[row["id"]]["camera"]).resized(W, H)
+        unseen, normal = body_pixels(body, pose_of[row["id"]], camera, seen)
         out.append({"id": row["id"], "image": read_image(data_root / s["image"], "rgb", (W, H)),
                     "mask": read_image(data_root / s["mask"], "gray", (W, H)) > 0.5, "pose": pose_of[row["id"]],
-                    "camera": camera, "unseen": unseen_pixels(body, pose_of[row["id"]], camera, seen),
-                    "normal": body_normals(body, pose_of[row["id"]], camera)})
+                    "camera": camera, "unseen": unseen, "normal": normal})
     return out
 
 
@@ -156,7 +162,7 @@ def holdout_scores(avatar: Avatar, photos: list[dict], render_cfg, lpips: LpipsV
         out = render_posed(avatar, p["pose"], p["camera"], render_cfg, posed_cfg)
         row = masked_scores(out["rgb"], out["opacity"], p["image"], p["mask"], lpips, p.get("unseen"))
         matched = matched_render(out["rgb"], out["opacity"], p["image"], p["mask"], p["normal"])
-        row["psnr_union_matched"] = masked_scores(matched, out["opacity"], p["image"], p["mask"])["psnr_union"]
+        row["psnr_union_matched"] = union_psnr(matched, out["opacity"], p["image"], p["mask"])
         rows.append({"id": p["id"], **row})
     return {"photos": rows, "mean": {k: _mean([r[k] for r in rows]) for k in METRICS}}
 
