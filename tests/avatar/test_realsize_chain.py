@@ -3,6 +3,7 @@
 diffusers pipelines). Minutes, not seconds: CI runs it in its own `-m slow` step."""
 
 import json
+import shutil
 
 import pytest
 from safetensors import safe_open
@@ -14,7 +15,12 @@ from support import run_snakemake
 @pytest.mark.slow
 def test_realsize_chain_runs_end_to_end(tmp_path):
     results = tmp_path / "results"
-    run_snakemake(results, ["avatar/realsize"])
+    try:
+        run_snakemake(results, ["avatar/realsize"])
+    finally:
+        # the random SD 1.5-size weights (5.4 GB) are rebuilt by any later run: pytest keeps its last three
+        # temporary folders, which would otherwise hold 16 GB of them
+        shutil.rmtree(results / "cache", ignore_errors=True)
     cb = results / "controlbooth" / "realsize"
     manifest = json.loads((cb / "manifest.json").read_text())
     assert manifest["backend"]["base_model"] == "random-sd15" and manifest["backend"]["mixed_precision"] == "bf16"
