@@ -421,7 +421,7 @@ boothavatar:                # stage 2: distil the canonical NeRF avatar -> booth
     photos_per_step: 4      # photos a step's rays come from (a step costs the same for any album size)
     background_fraction: 0.3  # share of a step's rays from background pixels near the body
     colour_loss: l2         # l2: the mean of conflicting photos (blends a misregistered pattern; predicts held-out photos better) | l1: their median (sharper, picks one photo's misplaced stripe)
-    photo_vote: pixels      # pixels: every photo's colour samples count alike (a close-up, its pixels crowded onto the head and shoulders, outvotes the full-body photos there) | area: each photo's samples weigh the body surface it shows, one vote per photo per unit of surface
+    photo_vote: area        # area: each photo's colour samples weigh the body surface it shows, one vote per photo per unit of surface (synth5 `height` track: held-out photos under their own light +0.06 dB on two training seeds) | pixels: every photo's samples count alike (a close-up, its pixels crowded onto the head and shoulders, outvotes the full-body photos there)
     close_ups: all          # all: a face close-up (the fit's facing.close_up) teaches wherever its mask is | head: only on and near the fitted head (below the chin its fit rests on the neck and shoulders the detector guessed, 6-13 % of the image height off on synth5)
     photo_weight: 1.0       # photometric term on rendered person rays
     silhouette_weight: 2.0  # silhouette term: ray alpha vs person / background

@@ -60,7 +60,7 @@ class AlbumConfig:
     photos_per_step: Count = 4  # photos a step's rays are drawn from (a step costs the same for any album size)
     background_fraction: Annotated[float, Interval(ge=0, lt=1)] = 0.3  # share of a step's rays from background pixels near the body
     colour_loss: Literal["l1", "l2"] = "l2"  # l2: the mean of conflicting photos (blends a misregistered pattern), l1: their median (sharper, picks one photo's misplaced stripe)
-    photo_vote: Literal["pixels", "area"] = "pixels"  # pixels: every photo's samples count alike, so a close-up, whose pixels crowd onto a small part of the body, outvotes the full-body photos there; area: each photo's samples weigh the body surface it shows, one vote per photo per unit of surface
+    photo_vote: Literal["area", "pixels"] = "area"  # area: each photo's samples weigh the body surface it shows, one vote per photo per unit of surface; pixels: every photo's samples count alike, so a close-up, whose pixels crowd onto a small part of the body, outvotes the full-body photos there
     close_ups: Literal["all", "head"] = "all"  # all: a face close-up (the fit's `facing.close_up`) teaches wherever its mask is; head: only on and near the fitted head (below the chin its fit rests on the neck and shoulders the detector guessed, 6-13 % of the image height off on synth5)
     photo_weight: NonNegative = 1.0  # weight of the photometric term on rendered person rays
     silhouette_weight: NonNegative = 2.0  # weight of the silhouette term

@@ -163,8 +163,8 @@ def test_pixels_by_a_seam_give_no_colour_to_the_album_terms(album):
 
 
 def test_the_colour_losses_settle_at_the_mean_and_the_median_of_disagreeing_photos(album):
-    """Four photos that disagree about one colour: l2 trains the avatar to their mean, l1 to a
-    value between the middle two (the per-channel median)."""
+    """Four photos that disagree about one colour, each with the same vote: l2 trains the avatar
+    to their mean, l1 to a value between the middle two (the per-channel median)."""
     from dataclasses import replace
 
     from pfavatar.avatar.photo_params import AppearanceConfig
@@ -173,7 +173,7 @@ def test_the_colour_losses_settle_at_the_mean_and_the_median_of_disagreeing_phot
     shades = [0.1, 0.2, 0.3, 0.9]
     settled = {}
     for kind in ("l2", "l1"):
-        cfg = AlbumConfig(holdout=0, colour_loss=kind, rays_per_step=8, surface_points_per_step=512,
+        cfg = AlbumConfig(holdout=0, colour_loss=kind, photo_vote="pixels", rays_per_step=8, surface_points_per_step=512,
                           prior_weight=0.0, appearance=replace(AppearanceConfig(), mode="off"))
         term = AlbumTerm.build(root / "samples.json", root, fit, cfg)
         assert len(term.entries) == len(shades)
