@@ -91,11 +91,6 @@ def body_pixels(body: Body, pose: Pose, camera: Camera, seen: np.ndarray) -> tup
     return (face >= 0) & ~seen[np.maximum(face, 0)], normal_map(frags, posed.numpy(), body.faces.numpy(), camera).astype(np.float32)
 
 
-def unseen_pixels(body: Body, pose: Pose, camera: Camera, seen: np.ndarray) -> np.ndarray:
-    """(H, W) bool: the pixels of `body_pixels` that show surface outside `seen`."""
-    return body_pixels(body, pose, camera, seen)[0]
-
-
 def matched_render(pred: np.ndarray, opacity: np.ndarray, photo: np.ndarray, mask: np.ndarray, normal: np.ndarray,
                    steps: int = MATCH_STEPS) -> np.ndarray:
     """`pred` (over white, HxWx3) through the colour transform and key light (`AppearanceConfig()`,

@@ -163,8 +163,9 @@ def test_pixels_by_a_seam_give_no_colour_to_the_album_terms(album):
 
 
 def test_the_colour_losses_settle_at_the_mean_and_the_median_of_disagreeing_photos(album):
-    """Four photos that disagree about one colour, each with the same vote: l2 trains the avatar
-    to their mean, l1 to a value between the middle two (the per-channel median)."""
+    """Four photos that disagree about one colour: with the same vote each, l2 trains the avatar
+    to their mean and l1 to a value between the middle two (the per-channel median); under
+    `photo_vote: area`, l2 trains it to their mean weighted by the surface each photo shows."""
     from dataclasses import replace
 
     from pfavatar.avatar.photo_params import AppearanceConfig
@@ -172,8 +173,8 @@ def test_the_colour_losses_settle_at_the_mean_and_the_median_of_disagreeing_phot
     root, _, fit = album
     shades = [0.1, 0.2, 0.3, 0.9]
     settled = {}
-    for kind in ("l2", "l1"):
-        cfg = AlbumConfig(holdout=0, colour_loss=kind, photo_vote="pixels", rays_per_step=8, surface_points_per_step=512,
+    for kind, vote in (("l2", "pixels"), ("l1", "pixels"), ("l2", "area")):
+        cfg = AlbumConfig(holdout=0, colour_loss=kind, photo_vote=vote, rays_per_step=8, surface_points_per_step=512,
                           prior_weight=0.0, appearance=replace(AppearanceConfig(), mode="off"))
         term = AlbumTerm.build(root / "samples.json", root, fit, cfg)
         assert len(term.entries) == len(shades)
@@ -190,9 +191,13 @@ def test_the_colour_losses_settle_at_the_mean_and_the_median_of_disagreeing_phot
             opt.zero_grad()
             term.loss(field_fn, gen)["surface"].backward()
             opt.step()
-        settled[kind] = colour.detach()
-    assert torch.allclose(settled["l2"], torch.tensor(sum(shades) / 4), atol=0.03), settled
-    assert ((settled["l1"] > 0.19) & (settled["l1"] < 0.31)).all(), settled
+        settled[kind, vote] = colour.detach()
+        votes = term.vote
+    assert torch.allclose(settled["l2", "pixels"], torch.tensor(sum(shades) / 4), atol=0.03), settled
+    assert ((settled["l1", "pixels"] > 0.19) & (settled["l1", "pixels"] < 0.31)).all(), settled
+    voted = float((votes * torch.tensor(shades)).sum() / votes.sum())
+    assert abs(voted - sum(shades) / 4) > 0.02  # the photos show different amounts of surface
+    assert torch.allclose(settled["l2", "area"], torch.tensor(voted), atol=0.01), (settled, voted)
 
 
 def test_each_photo_votes_by_the_surface_it_shows():

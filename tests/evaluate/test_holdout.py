@@ -7,7 +7,7 @@ import pytest
 
 from pfavatar.body.camera import Camera
 from pfavatar.body.model import Pose
-from pfavatar.evaluate.holdout import masked_scores, matched_render, unseen_pixels
+from pfavatar.evaluate.holdout import body_pixels, masked_scores, matched_render
 from pfavatar.evaluate.metrics import psnr
 
 
@@ -92,8 +92,8 @@ def test_the_surface_no_trained_photo_saw_is_scored_apart():
     shown = {}
     for yaw in (0.0, 180.0):
         cam = Camera.orbit(yaw, 0.0, 2.4, 50.0, 48, 64, target=centre)
-        shown[yaw] = unseen_pixels(body, Pose.from_json({}, body.joint_names), cam, front)
-    person = unseen_pixels(body, Pose.from_json({}, body.joint_names), cam, np.zeros(len(f), bool))
+        shown[yaw] = body_pixels(body, Pose.from_json({}, body.joint_names), cam, front)[0]
+    person = body_pixels(body, Pose.from_json({}, body.joint_names), cam, np.zeros(len(f), bool))[0]
     assert person.sum() > 200
     assert shown[180.0].sum() > 0.9 * person.sum() and shown[0.0].sum() < 0.1 * person.sum()
     photo = np.full((64, 48, 3), 0.5, np.float32)
