@@ -52,6 +52,7 @@ FIGURES: dict[str, tuple[str, tuple[str, ...], str]] = {
     "shape_vertex_error_scaled_mm": ("{bodyfit}/fit_accuracy.json", ("mean", "shape_vertex_error_scaled_mm"), "{:.1f}"),
     "height_ratio": ("{bodyfit}/fit_accuracy.json", ("mean", "height_ratio"), "{:.3f}"),
     "fit_silhouette_iou": ("{bodyfit}/fit_accuracy.json", ("mean", "silhouette_iou"), "{:.3f}"),
+    "registration_cm": ("{bodyfit}/fit_accuracy.json", ("mean", "registration_cm"), "{:.2f}"),
     "refined_pa_mpjpe_mm": ("{avatar}/evaluation.json", ("fit_refined", "mean", "pa_mpjpe_mm"), "{:.1f}"),
     "refined_rotation_error_deg": ("{avatar}/evaluation.json", ("fit_refined", "mean", "rotation_error_deg"), "{:.1f}"),
 }
@@ -170,7 +171,8 @@ def to_markdown(rows: list[Row], title: str) -> str:
              "scored over the union of the mask and the render's cover, so a render spilling past the person pays; "
              "psnr_union_matched: the same once the photo's own colour transform and key light are fitted to it; "
              "mask_iou: that cover against the mask; unseen: the share showing surface no trained "
-             "photo saw, psnr_unseen: the PSNR there); "
+             "photo saw, psnr_unseen: the PSNR there); registration_cm: how far from the surface it shows the fit puts "
+             "a photo's colour (median per photo, on the true body); "
              "wall time per stage in seconds. n/a = not available."]
     for track in dict.fromkeys(r["track"] for r in rows):
         if track:

@@ -17,6 +17,11 @@ synthetic album the true body, poses and cameras are known, so the fit is scored
   to the detector than the joints are);
 - `silhouette_iou`: the fitted body through the fitted camera against the true full silhouette
   (what the album term's rays see);
+- `registration_cm`: the median distance, on the true canonical body, between the surface point
+  each pixel shows under the fit and the one it truly shows (pixels both bodies cover): how far
+  from where it belongs the album term puts a photo's colour, the error a texture pays for (the
+  two bodies share the model's topology, so the fit's triangle and barycentrics are read on the
+  true body: distances in the truth's own centimetres, whatever size the fit gave the body);
 - `shape_vertex_error_mm`: canonical (A-pose) vertex distance, fitted vs true shape.
 """
 
@@ -32,12 +37,13 @@ import numpy as np
 from pfavatar.body.anny_model import AnnyModel
 from pfavatar.body.camera import Camera
 from pfavatar.body.model import Body, CanonicalPose, Pose
-from pfavatar.body.raster import render_mesh
+from pfavatar.body.raster import interpolate, rasterize, render_mesh
 from pfavatar.body.world import FRONT
 from pfavatar.pose.openpose import HIPS  # their midpoint is the root of MPJPE
 from pfavatar.synth.generator import photo_pose
 
-PHOTO_METRICS = ("pa_mpjpe_mm", "pa_mpjpe_seen_mm", "mpjpe_mm", "rotation_error_deg", "obliquity_error_deg", "silhouette_iou")
+PHOTO_METRICS = ("pa_mpjpe_mm", "pa_mpjpe_seen_mm", "mpjpe_mm", "rotation_error_deg", "obliquity_error_deg", "silhouette_iou",
+                 "registration_cm")
 
 
 def procrustes_align(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
@@ -75,6 +81,20 @@ def silhouette_iou(body: Body, pose: Pose, camera: Camera, silhouette: np.ndarra
     return float(np.logical_and(alpha, silhouette).sum() / union) if union else 1.0
 
 
+def registration_cm(fit_body: Body, fit_pose: Pose, fit_cam: Camera, true_body: Body, true_pose: Pose,
+                    true_cam: Camera, size: tuple[int, int]) -> float | None:
+    """`registration_cm` of one photo at `size` (H, W); None where the two bodies share no pixel."""
+    H, W = size
+    fitted = rasterize(fit_cam.resized(W, H), fit_body.pose(fit_pose).vertices, fit_body.faces)
+    true = rasterize(true_cam.resized(W, H), true_body.pose(true_pose).vertices, true_body.faces)
+    both = fitted.mask & true.mask
+    if not bool(both.any()):
+        return None
+    canonical = true_body.vertices.float()
+    d = (interpolate(fitted, true_body.faces, canonical) - interpolate(true, true_body.faces, canonical)).norm(dim=-1)
+    return 100.0 * float(d[both].median())
+
+
 def _placed(body: Body, pose: Pose, camera: Camera) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """World keypoints (18, 3), hip-centred camera-frame keypoints (18, 3) and the body's global
     orientation in the camera frame (3, 3)."""
@@ -104,6 +124,7 @@ def photo_errors(fit_body: Body, fit_pose: Pose, fit_cam: Camera, true_body: Bod
         "rotation_error_deg": rotation_angle_deg(fit_rot, true_rot),
         "obliquity_error_deg": obliquity_deg(fit_rot) - obliquity_deg(true_rot),
         "silhouette_iou": silhouette_iou(fit_body, fit_pose, fit_cam, silhouette),
+        "registration_cm": registration_cm(fit_body, fit_pose, fit_cam, true_body, true_pose, true_cam, silhouette.shape),
     }
 
 
@@ -158,8 +179,10 @@ def fit_accuracy(fit: dict, album_dir: Path) -> dict:
         seen = np.asarray(json.loads(kp_file.read_text())["body"])[:, 2] > 0 if kp_file.is_file() else None
         row = photo_errors(fit_body, pose, Camera.from_json(photo["camera"]), true_body, true_pose, true_cam, sil, seen)
         rows.append({"id": photo["id"], **row, "used": bool(photo.get("used"))})
-    mean: dict[str, float | int | None] = {
-        k: float(np.mean([r[k] for r in rows])) if rows else None for k in PHOTO_METRICS}
+    mean: dict[str, float | int | None] = {}
+    for k in PHOTO_METRICS:
+        values = [r[k] for r in rows if r[k] is not None]
+        mean[k] = float(np.mean(values)) if values else None
     used = [r["rotation_error_deg"] for r in rows if r["used"]]
     mean["max_used_rotation_error_deg"] = max(used) if used else None
     mean["shape_vertex_error_mm"] = shape_vertex_error_mm(fit_body, true_body)

@@ -50,6 +50,7 @@ def test_ground_truth_scores_zero(truth):
     assert m["pa_mpjpe_mm"] < 1e-2 and m["mpjpe_mm"] < 1e-2 and m["rotation_error_deg"] < 0.1
     assert abs(m["obliquity_error_deg"]) < 0.1
     assert m["shape_vertex_error_mm"] == 0.0 and m["silhouette_iou"] > 0.95
+    assert m["registration_cm"] < 0.01
     assert (m["photos_fitted"], m["photos_used"], m["photos_unfitted"]) == (2, 2, 0)
 
 
@@ -93,6 +94,23 @@ def test_translation_moves_only_the_silhouette(album, truth):
     m = fit_accuracy(fit, album)["mean"]
     assert m["pa_mpjpe_mm"] < 1e-2 and m["mpjpe_mm"] < 1e-2 and m["rotation_error_deg"] < 0.1
     assert m["silhouette_iou"] < truth["mean"]["silhouette_iou"] - 0.1
+
+
+def test_registration_is_how_far_each_pixel_lands_from_the_surface_it_shows(album):
+    """Moved 4 cm sideways, the fitted body puts each pixel's colour about 4 cm from the point it
+    shows (on the front and back; less where the surface turns away); moved 12 cm, three times
+    as far. A fitted body of another size, placed and posed alike, misregisters too."""
+    def shifted(dx):
+        fit = ground_truth_fit(album, IDS)
+        for p in fit["photos"]:
+            p["pose"]["translation"] = (np.array(p["pose"]["translation"]) + [dx, 0.0, 0.0]).tolist()
+        return fit_accuracy(fit, album)["mean"]["registration_cm"]
+
+    near, far = shifted(0.04), shifted(0.12)
+    assert 2.0 < near < 5.0 and 2.0 < far / near < 4.0, (near, far)
+    taller = ground_truth_fit(album, IDS)
+    taller["body"]["shape"]["height"] = min(1.0, taller["body"]["shape"]["height"] + 0.3)
+    assert fit_accuracy(taller, album)["mean"]["registration_cm"] > 1.0
 
 
 def test_articulation_error_and_unfitted_photos(album):
