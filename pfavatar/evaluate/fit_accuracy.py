@@ -33,6 +33,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+import torch
 
 from pfavatar.body.anny_model import AnnyModel
 from pfavatar.body.camera import Camera
@@ -81,9 +82,16 @@ def silhouette_iou(body: Body, pose: Pose, camera: Camera, silhouette: np.ndarra
     return float(np.logical_and(alpha, silhouette).sum() / union) if union else 1.0
 
 
+def _require_shared_topology(fitted: Body, true: Body) -> None:
+    if fitted.vertices.shape != true.vertices.shape or not torch.equal(fitted.faces, true.faces):
+        raise ValueError(f"fitted body ({fitted.name}, {len(fitted.vertices)} vertices) and true body "
+                         f"({true.name}, {len(true.vertices)} vertices) do not share a topology")
+
+
 def registration_cm(fit_body: Body, fit_pose: Pose, fit_cam: Camera, true_body: Body, true_pose: Pose,
                     true_cam: Camera, size: tuple[int, int]) -> float | None:
     """`registration_cm` of one photo at `size` (H, W); None where the two bodies share no pixel."""
+    _require_shared_topology(fit_body, true_body)
     H, W = size
     fitted = rasterize(fit_cam.resized(W, H), fit_body.pose(fit_pose).vertices, fit_body.faces)
     true = rasterize(true_cam.resized(W, H), true_body.pose(true_pose).vertices, true_body.faces)
@@ -133,9 +141,7 @@ def shape_vertex_error_mm(fitted: Body, true: Body, scale_aligned: bool = False)
     first scales the fitted body about its feet (the canonical origin) by the least-squares
     factor: what is left is the error of the proportions, which photos can show (absolute size
     they cannot)."""
-    if fitted.vertices.shape != true.vertices.shape:
-        raise ValueError(f"fitted body ({fitted.name}, {len(fitted.vertices)} vertices) and true body "
-                         f"({true.name}, {len(true.vertices)} vertices) do not share a topology")
+    _require_shared_topology(fitted, true)
     v = fitted.vertices
     if scale_aligned:
         v = v * float((v * true.vertices).sum() / (v * v).sum())

@@ -113,6 +113,36 @@ def test_registration_is_how_far_each_pixel_lands_from_the_surface_it_shows(albu
     assert fit_accuracy(taller, album)["mean"]["registration_cm"] > 1.0
 
 
+def test_registration_is_read_on_the_true_body_whatever_size_the_fit_gave_it(album):
+    """A fitted body 10 % larger, standing 10 % farther from the camera, shows every pixel the
+    same surface point as the truth: registration 0, though its canonical vertices lie centimetres
+    from the true ones."""
+    from types import SimpleNamespace
+
+    from pfavatar.evaluate.fit_accuracy import registration_cm
+    from pfavatar.synth.generator import load_body, photo_pose
+
+    body = load_body(album)
+    pose, cam = photo_pose(album, body)[IDS[0]]
+    c = cam.center
+    larger = SimpleNamespace(name=body.name, vertices=1.1 * body.vertices, faces=body.faces,
+                             pose=lambda p: SimpleNamespace(vertices=c + 1.1 * (body.pose(p).vertices - c)))
+    assert registration_cm(larger, pose, cam, body, pose, cam, (128, 96)) < 0.05
+    assert 100 * float((larger.vertices - body.vertices).norm(dim=-1).median()) > 5.0
+
+
+def test_registration_refuses_bodies_of_two_topologies():
+    """The fit's triangles are read on the true body, so another mesh is an error, not a figure."""
+    from types import SimpleNamespace
+
+    from pfavatar.evaluate.fit_accuracy import registration_cm
+
+    true = SimpleNamespace(name="anny", vertices=torch.zeros(4, 3), faces=torch.tensor([[0, 1, 2], [0, 2, 3]]))
+    other = SimpleNamespace(name="anny", vertices=torch.zeros(4, 3), faces=torch.tensor([[0, 1, 3], [1, 2, 3]]))
+    with pytest.raises(ValueError, match="do not share a topology"):
+        registration_cm(other, None, None, true, None, None, (8, 8))
+
+
 def test_articulation_error_and_unfitted_photos(album):
     fit = ground_truth_fit(album, IDS)
     bent = fit["photos"][0]["pose"]["rotvecs"]
